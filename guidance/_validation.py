@@ -1,0 +1,53 @@
+"""Input checks shared by the guidance layer: shapes, finiteness, positivity."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .errors import GuidanceTypeError, NonFiniteError, ParameterError, ShapeError
+
+
+def as_float_array(name: str, value: object, shape: Sequence[int | None] | None = None) -> np.ndarray:
+    """Return ``value`` as a float array, checking its shape (``None`` = any length) and finiteness."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise GuidanceTypeError(f"{name} must be a numeric array, got {type(value).__name__}") from exc
+    if shape is not None:
+        ok = arr.ndim == len(shape) and all(
+            want is None or want == got for want, got in zip(shape, arr.shape, strict=False)
+        )
+        if not ok:
+            want_s = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
+            raise ShapeError(f"{name} must have shape {want_s}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))
+        raise NonFiniteError(
+            f"{name} holds non-finite values at index {tuple(int(i) for i in bad[0])}"
+            f" ({len(bad)} entries in all)"
+        )
+    return arr
+
+
+def positive(name: str, value: object, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a float, requiring it finite and > 0 (or >= 0)."""
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise GuidanceTypeError(f"{name} must be a number, got {type(value).__name__}") from exc
+    if not np.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
+        rule = ">= 0" if allow_zero else "> 0"
+        raise ParameterError(f"{name} must be finite and {rule}, got {value!r}")
+    return x
+
+
+def positive_vector(name: str, value: object, length: int, *, allow_zero: bool = False) -> np.ndarray:
+    """Return a length-``length`` vector of positive (or non-negative) finite floats."""
+    arr = as_float_array(name, value, (length,))
+    bad = arr < 0 if allow_zero else arr <= 0
+    if np.any(bad):
+        rule = ">= 0" if allow_zero else "> 0"
+        raise ParameterError(f"{name} must be {rule} entrywise, got {arr.tolist()}")
+    return arr

@@ -1,0 +1,1 @@
+"""JSBSim VTOL quadplane models, simulated vehicle firmware, lockstep worlds and MAVLink endpoints."""
