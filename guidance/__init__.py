@@ -15,15 +15,32 @@ from .errors import (
     SpanningTreeWarning,
     UnknownFieldError,
 )
-from .surfaces import Cylinder, Plane, Surface, SurfaceCheck, SurfaceCheckError, Torus, check_surface
+from .fields import FIELD_NAMES, FieldTerms, GuidingField, make_field
+from .graph import Formation, Graph
+from .surfaces import (
+    CirclePath,
+    Cylinder,
+    Plane,
+    Surface,
+    SurfaceCheck,
+    SurfaceCheckError,
+    Torus,
+    check_surface,
+)
 
 __all__ = [
+    "FIELD_NAMES",
     "AssumptionViolation",
+    "CirclePath",
     "Cylinder",
+    "FieldTerms",
+    "Formation",
     "FormationError",
+    "Graph",
     "GraphError",
     "GuidanceError",
     "GuidanceTypeError",
+    "GuidingField",
     "NonFiniteError",
     "ParameterError",
     "Plane",
@@ -35,4 +52,5 @@ __all__ = [
     "Torus",
     "UnknownFieldError",
     "check_surface",
+    "make_field",
 ]

@@ -147,6 +147,33 @@ class Plane:
 
 
 @dataclass(frozen=True)
+class CirclePath:
+    """Planar circle as a 1-D manifold (Sec. III.A): ``f(τ) = R [cos(ωτ), sin(ωτ)]``.
+
+    ``n_virtual = 1``, ``n_physical = 2``: ``tau`` is ``(n, 1)``, ``f`` ``(n, 2)``, ``jacobian``
+    ``(n, 2, 1)``. The paper's example is ``R = 1``, ``ω = 2``.
+    """
+
+    radius: float = 1.0  # m
+    rate: float = 2.0  # rad per unit τ
+    n_virtual: int = 1
+    n_physical: int = 2
+
+    def __post_init__(self) -> None:
+        positive("radius", self.radius)
+        positive("rate", self.rate)
+
+    def f(self, tau: np.ndarray) -> np.ndarray:
+        a = self.rate * _tau(tau, 1)[:, 0]
+        return self.radius * np.stack([np.cos(a), np.sin(a)], axis=1)
+
+    def jacobian(self, tau: np.ndarray) -> np.ndarray:
+        a = self.rate * _tau(tau, 1)[:, 0]
+        g = self.radius * self.rate
+        return np.stack([-g * np.sin(a), g * np.cos(a)], axis=1)[:, :, None]
+
+
+@dataclass(frozen=True)
 class SurfaceCheck:
     """Result of :func:`check_surface`: worst Jacobian mismatch and where it occurred."""
 
