@@ -12,7 +12,9 @@ from .errors import GuidanceTypeError, NonFiniteError, ParameterError, ShapeErro
 def as_float_array(name: str, value: object, shape: Sequence[int | None] | None = None) -> np.ndarray:
     """Return ``value`` as a float array, checking its shape (``None`` = any length) and finiteness."""
     try:
-        arr = np.asarray(value, dtype=float)
+        arr = value if type(value) is np.ndarray and value.dtype == np.float64 else np.asarray(
+            value, dtype=float
+        )
     except (TypeError, ValueError) as exc:
         raise GuidanceTypeError(f"{name} must be a numeric array, got {type(value).__name__}") from exc
     if shape is not None:
@@ -22,7 +24,8 @@ def as_float_array(name: str, value: object, shape: Sequence[int | None] | None 
         if not ok:
             want_s = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
             raise ShapeError(f"{name} must have shape {want_s}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    # a finite sum proves every entry finite (one reduction); a non-finite one may be overflow
+    if not np.isfinite(arr.sum()) and not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))
         raise NonFiniteError(
             f"{name} holds non-finite values at index {tuple(int(i) for i in bad[0])}"

@@ -165,9 +165,7 @@ class GuidingField:
             raise ParameterError(f"v must not be all zero (the propagation term vanishes): {v!r}")
         self.delta_star = formation.delta_star()  # (n, m)
         # e_c = L τ - b, b_i = Σ_j a_ij Δ[i, j] (16), using the graph's edges only
-        a = graph.adjacency_sparse
-        self._a = a
-        self._deg = graph.in_degree[:, None]
+        self._lap = graph.laplacian_sparse()
         rec, snd, wgt = graph.receivers, graph.senders, graph.weights
         self._b = np.stack(
             [np.bincount(rec, weights=wgt * formation.deltas[k][rec, snd], minlength=self.n)
@@ -193,7 +191,7 @@ class GuidingField:
     def coordination_error(self, tau: object) -> np.ndarray:
         """``e_c`` of eq. (16), shape (n, m), from virtual coordinates ``tau`` of shape (n, m)."""
         t = as_float_array("tau", tau, (self.n, self.m))
-        return self._deg * t - self._a @ t - self._b
+        return self._lap @ t - self._b
 
     def _surface_eval(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self._f_and_j is not None:
@@ -211,6 +209,8 @@ class GuidingField:
 
     def _assumption(self, jw: np.ndarray, jac: np.ndarray, tau: np.ndarray, what: str) -> np.ndarray:
         norm = np.sqrt(np.einsum("nd,nd->n", jw, jw))
+        if norm.min() > 1e-6 * norm.max():
+            return norm  # no robot is near a violation: skip the per-robot test
         tol = _ASSUMPTION_RTOL * np.sqrt(np.einsum("ndm,ndm->n", jac, jac)) * np.linalg.norm(self.w)
         bad = ~(norm > tol)
         if np.any(bad):
@@ -254,7 +254,7 @@ class GuidingField:
             den2 = np.where(low, delta2, den2)
         denom = np.sqrt(den2)
         chi_n_vi = np.einsum("ndm,nd->nm", jac, kphi)
-        e_c = self._deg * tau - self._a @ tau - self._b
+        e_c = self._lap @ tau - self._b
         c = -self.kc * e_c
         if self.nonuniform:
             js_w = jac_star @ self.w
