@@ -1,0 +1,48 @@
+"""Every built-in surface, each with a representative instance and a τ box to test it on.
+
+``check_all_surfaces()`` runs :func:`guidance.surfaces.check_surface` over all of them; the test
+suite runs it once per entry, so a new surface type is covered by adding it here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+
+from .surfaces import CirclePath, Cylinder, Plane, SurfaceCheck, Torus, check_surface
+
+
+@dataclass(frozen=True)
+class SurfaceEntry:
+    """A surface type's example: ``make()`` builds it; τ is sampled in ``[low, high)`` per axis."""
+
+    make: Callable[[], object]
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+
+
+def _entries() -> dict[str, SurfaceEntry]:
+    base = {
+        "cylinder": SurfaceEntry(lambda: Cylinder(radius=2.0), (-4.0, -10.0), (4.0, 10.0)),
+        "torus": SurfaceEntry(lambda: Torus(10.0, 3.0), (-4.0, -4.0), (4.0, 4.0)),
+        "plane": SurfaceEntry(lambda: Plane((1, 2, 3), (1, 0.5, 0), (0, 1, 1)), (-5.0, -5.0),
+                              (5.0, 5.0)),
+        "circle-path": SurfaceEntry(lambda: CirclePath(1.0, 2.0), (-4.0,), (4.0,)),
+    }
+    return base
+
+
+SURFACES: Mapping[str, SurfaceEntry] = MappingProxyType(_entries())
+
+
+def check_all_surfaces(n_points: int = 64, seed: int = 0) -> dict[str, SurfaceCheck]:
+    """Run :func:`check_surface` on every registered surface; raises on the first failure."""
+    rng = np.random.default_rng(seed)
+    out = {}
+    for name, entry in SURFACES.items():
+        tau = rng.uniform(entry.low, entry.high, size=(n_points, len(entry.low)))
+        out[name] = check_surface(entry.make(), tau)
+    return out
