@@ -1,0 +1,216 @@
+"""Multicopter control for the four lift rotors (the vehicle side, as PX4's mc_pos_control,
+mc_att_control, mc_rate_control and the quad-X mixer). All vectors in NED.
+
+* :class:`McPositionControl`: position error × MPC_XY_P / MPC_Z_P (+ velocity feed-forward) →
+  velocity setpoint limited to MPC_XY_VEL_MAX, MPC_Z_VEL_MAX_UP (MPC_TKO_SPEED in a takeoff) and
+  MPC_Z_VEL_MAX_DN; velocity PID (MPC_*_VEL_*_ACC) → acceleration; acceleration → normalised
+  thrust vector ``(a − g)·MPC_THR_HOVER/g``, with the vertical part inside MPC_THR_MIN..MAX, the
+  tilt inside MPC_TILTMAX_AIR and the horizontal part using what MPC_THR_MAX leaves (vertical
+  first); thrust vector + yaw → roll, pitch and collective thrust. The integrators stop in the
+  direction of a saturated output (anti-windup).
+* :class:`McAttitudeControl`: quaternion attitude error → body-rate setpoint (MC_ROLL_P …,
+  limited to MC_*RATE_MAX), rate PID with integrator limits → normalised torques → :func:`mix_quad_x`.
+* :func:`mix_quad_x`: PX4 quad-X motor order (1 front-right CCW, 2 rear-left CCW, 3 front-left CW,
+  4 rear-right CW); roll/pitch are kept by shifting the collective, yaw gets what headroom is left.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from ._validation import check_dt, finite, finite3
+from .errors import ParameterError
+from .frames import euler_to_quat, quat_conjugate, quat_multiply
+from .lateral import G
+from .params import McAttitudeParams, McPositionParams
+
+Vec3 = tuple[float, float, float]
+
+# (roll, pitch, yaw) mixing coefficient of each motor, PX4 quad-X order
+QUAD_X_MIX: tuple[Vec3, ...] = (
+    (-1.0, 1.0, 1.0),  # 1 front right, CCW
+    (1.0, -1.0, 1.0),  # 2 rear left, CCW
+    (1.0, 1.0, -1.0),  # 3 front left, CW
+    (-1.0, -1.0, -1.0),  # 4 rear right, CW
+)
+
+
+class McAttitudeSetpoint(NamedTuple):
+    roll: float  # [rad]
+    pitch: float  # [rad]
+    yaw: float  # [rad]
+    thrust: float  # [0-1] collective
+    velocity_sp: Vec3  # [m/s] NED, after limits
+    thrust_vector: Vec3  # [-] normalised, NED (points up: z < 0)
+
+
+def thrust_to_attitude(thrust_ned: Vec3, yaw: float) -> tuple[float, float, float]:
+    """Normalised NED thrust vector + yaw → ``(roll, pitch, collective)``; level if the vector is ~0."""
+    tx, ty, tz = thrust_ned
+    mag = math.sqrt(tx * tx + ty * ty + tz * tz)
+    if mag < 1e-9:
+        return 0.0, 0.0, 0.0
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    fx, fy = cy * tx + sy * ty, -sy * tx + cy * ty  # in the yaw-rotated frame
+    roll = math.asin(max(-1.0, min(1.0, fy / mag)))
+    pitch = math.atan2(-fx, -tz)
+    return roll, pitch, mag
+
+
+class McPositionControl:
+    """Position and velocity loops; ``step`` returns an :class:`McAttitudeSetpoint`."""
+
+    DT_MAX = 0.5  # [s] longer steps clear the integrators and the derivative memory
+
+    def __init__(self, params: McPositionParams | None = None) -> None:
+        self.params = p = params if params is not None else McPositionParams()
+        if not isinstance(p, McPositionParams):
+            raise ParameterError(f"params must be McPositionParams, got {type(p).__name__}")
+        self._tan_tilt = math.tan(math.radians(p.mpc_tiltmax_air))
+        self._hover_per_g = p.mpc_thr_hover / G
+        self.reset()
+
+    def reset(self) -> None:
+        self._integ = [0.0, 0.0, 0.0]  # [m/s²]
+        self._prev_vel: Vec3 | None = None
+        self._sat_z = 0  # +1: vertical thrust at its max (climb), -1: at its min
+
+    def step(self, dt: float, *, position: Vec3, velocity: Vec3, position_sp: Vec3, yaw_sp: float,
+             velocity_ff: Vec3 = (0.0, 0.0, 0.0), takeoff: bool = False) -> McAttitudeSetpoint:
+        dt = check_dt(dt)
+        px, py, pz = finite3("position", position)
+        vx, vy, vz = finite3("velocity", velocity)
+        sx, sy, sz = finite3("position_sp", position_sp)
+        fx, fy, fz = finite3("velocity_ff", velocity_ff)
+        yaw = finite("yaw_sp", yaw_sp)
+        p = self.params
+        if dt > self.DT_MAX:
+            self.reset()
+
+        # position → velocity setpoint
+        wx = fx + p.mpc_xy_p * (sx - px)
+        wy = fy + p.mpc_xy_p * (sy - py)
+        wz = fz + p.mpc_z_p * (sz - pz)
+        vh = math.hypot(wx, wy)
+        if vh > p.mpc_xy_vel_max:
+            k = p.mpc_xy_vel_max / vh
+            wx, wy = wx * k, wy * k
+        up = p.mpc_tko_speed if takeoff else p.mpc_z_vel_max_up
+        wz = max(-up, min(p.mpc_z_vel_max_dn, wz))
+
+        # velocity → acceleration (PID, derivative on the measurement)
+        ex, ey, ez = wx - vx, wy - vy, wz - vz
+        if self._prev_vel is None:
+            dvx = dvy = dvz = 0.0
+        else:
+            dvx, dvy, dvz = ((vx - self._prev_vel[0]) / dt, (vy - self._prev_vel[1]) / dt,
+                             (vz - self._prev_vel[2]) / dt)
+        self._prev_vel = (vx, vy, vz)
+        # vertical anti-windup: NED ez > 0 asks less thrust
+        if not ((self._sat_z > 0 and ez < 0.0) or (self._sat_z < 0 and ez > 0.0)):
+            self._integ[2] += p.mpc_z_vel_i_acc * ez * dt
+        self._integ[0] += p.mpc_xy_vel_i_acc * ex * dt
+        self._integ[1] += p.mpc_xy_vel_i_acc * ey * dt
+        i_xy_max = self._tan_tilt * G  # an integrator beyond the tilt limit is wind-up
+        ih = math.hypot(self._integ[0], self._integ[1])
+        if ih > i_xy_max:
+            self._integ[0] *= i_xy_max / ih
+            self._integ[1] *= i_xy_max / ih
+        self._integ[2] = max(-G, min(G, self._integ[2]))
+        ax = p.mpc_xy_vel_p_acc * ex + self._integ[0] - p.mpc_xy_vel_d_acc * dvx
+        ay = p.mpc_xy_vel_p_acc * ey + self._integ[1] - p.mpc_xy_vel_d_acc * dvy
+        az = p.mpc_z_vel_p_acc * ez + self._integ[2] - p.mpc_z_vel_d_acc * dvz
+
+        # acceleration → normalised thrust vector, vertical first
+        tz = az * self._hover_per_g - p.mpc_thr_hover
+        self._sat_z = 1 if -tz >= p.mpc_thr_max else (-1 if -tz <= p.mpc_thr_min else 0)
+        tz = -max(p.mpc_thr_min, min(p.mpc_thr_max, -tz))
+        tx, ty = ax * self._hover_per_g, ay * self._hover_per_g
+        th = math.hypot(tx, ty)
+        th_max = min(-tz * self._tan_tilt, math.sqrt(max(0.0, p.mpc_thr_max**2 - tz * tz)))
+        if th > th_max:
+            k = th_max / th
+            tx, ty = tx * k, ty * k
+        roll, pitch, thrust = thrust_to_attitude((tx, ty, tz), yaw)
+        return McAttitudeSetpoint(roll, pitch, yaw, thrust, (wx, wy, wz), (tx, ty, tz))
+
+
+def mix_quad_x(thrust: float, roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """Collective thrust [0-1] + normalised torques → four motor commands in ``[0, 1]``."""
+    mix = QUAD_X_MIX
+    rp = [thrust + c[0] * roll + c[1] * pitch for c in mix]
+    lo, hi = min(rp), max(rp)
+    if hi - lo > 1.0:  # roll/pitch alone exceed the range: scale them down
+        k = 1.0 / (hi - lo)
+        rp = [thrust + k * (m - thrust) for m in rp]
+        lo, hi = min(rp), max(rp)
+    shift = (1.0 - hi) if hi > 1.0 else ((-lo) if lo < 0.0 else 0.0)
+    rp = [m + shift for m in rp]
+    # yaw within the headroom every motor has left
+    y_hi, y_lo = math.inf, -math.inf
+    for m, c in zip(rp, mix, strict=True):
+        if c[2] > 0.0:
+            y_hi, y_lo = min(y_hi, 1.0 - m), max(y_lo, -m)
+        else:
+            y_hi, y_lo = min(y_hi, m), max(y_lo, m - 1.0)
+    y = max(y_lo, min(y_hi, yaw)) if y_lo <= y_hi else 0.0
+    m1, m2, m3, m4 = (min(1.0, max(0.0, m + c[2] * y)) for m, c in zip(rp, mix, strict=True))
+    return m1, m2, m3, m4
+
+
+class McActuators(NamedTuple):
+    motors: tuple[float, float, float, float]  # [0-1] PX4 quad-X order
+    torque: Vec3  # [-1, 1] normalised roll, pitch, yaw torque
+    rate_sp: Vec3  # [rad/s] body-rate setpoint
+
+
+class McAttitudeControl:
+    """Attitude + rate loops and the quad-X mixer."""
+
+    DT_MAX = 0.5  # [s] longer steps clear the integrators and the derivative memory
+
+    def __init__(self, params: McAttitudeParams | None = None) -> None:
+        self.params = p = params if params is not None else McAttitudeParams()
+        if not isinstance(p, McAttitudeParams):
+            raise ParameterError(f"params must be McAttitudeParams, got {type(p).__name__}")
+        self._k = (p.mc_roll_p, p.mc_pitch_p, p.mc_yaw_p)
+        self._rmax = (math.radians(p.mc_rollrate_max), math.radians(p.mc_pitchrate_max),
+                      math.radians(p.mc_yawrate_max))
+        self._pid = ((p.mc_rollrate_p, p.mc_rollrate_i, p.mc_rollrate_d, p.mc_rr_int_lim),
+                     (p.mc_pitchrate_p, p.mc_pitchrate_i, p.mc_pitchrate_d, p.mc_pr_int_lim),
+                     (p.mc_yawrate_p, p.mc_yawrate_i, p.mc_yawrate_d, p.mc_yr_int_lim))
+        self.reset()
+
+    def reset(self) -> None:
+        self._integ = [0.0, 0.0, 0.0]
+        self._prev_rates: Vec3 | None = None
+
+    def step(self, dt: float, *, roll_sp: float, pitch_sp: float, yaw_sp: float, thrust: float,
+             roll: float, pitch: float, yaw: float, rates: Vec3) -> McActuators:
+        dt = check_dt(dt)
+        q_sp = euler_to_quat(finite("roll_sp", roll_sp), finite("pitch_sp", pitch_sp),
+                             finite("yaw_sp", yaw_sp))
+        q = euler_to_quat(finite("roll", roll), finite("pitch", pitch), finite("yaw", yaw))
+        thrust = max(0.0, min(1.0, finite("thrust", thrust)))
+        meas = finite3("rates", rates)
+        if dt > self.DT_MAX:
+            self.reset()
+        # body-frame error rotation q⁻¹ ⊗ q_sp, taken the short way (w ≥ 0)
+        ew, ex, ey, ez = quat_multiply(quat_conjugate(q), q_sp)
+        sgn = 2.0 if ew >= 0.0 else -2.0
+        err = (sgn * ex, sgn * ey, sgn * ez)
+        sp = tuple(max(-self._rmax[i], min(self._rmax[i], self._k[i] * err[i])) for i in range(3))
+        prev = self._prev_rates
+        self._prev_rates = meas
+        torque = [0.0, 0.0, 0.0]
+        for i in range(3):
+            kp, ki, kd, ilim = self._pid[i]
+            e = sp[i] - meas[i]
+            d = 0.0 if prev is None else (meas[i] - prev[i]) / dt
+            u = kp * e + self._integ[i] - kd * d
+            if -1.0 < u < 1.0:  # integrate only while the torque is not saturated
+                self._integ[i] = max(-ilim, min(ilim, self._integ[i] + ki * e * dt))
+            torque[i] = max(-1.0, min(1.0, u))
+        motors = mix_quad_x(thrust, torque[0], torque[1], torque[2])
+        return McActuators(motors, (torque[0], torque[1], torque[2]), sp)  # type: ignore[arg-type]
