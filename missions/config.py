@@ -1,0 +1,499 @@
+"""Mission files: a TOML description of one kinematic experiment, validated before anything runs.
+
+Layout (every table and key is listed in ``docs/kinematic.md``)::
+
+    [mission]    name, description, duration [s], window = [a, b] [s], fields = ["gvf", ...]
+    [guidance]   dt [s], scheme ("hold-velocity" | "hold-field"), integrator ("exponential" |
+                 "rk4"), substeps
+    [surface]    kind ("circle" | "cylinder" | "torus" | "plane" | "appendix-a") and its sizes
+    [team]       robots, graph ("ring" | "directed-ring" | "complete")
+    [gains]      k, kc, vc, singular_threshold, normalize
+    [initial]    seed, tau, tau_spread, position_spread
+    [[phase]]    start [s], v, and a [phase.formation] table (kind "zeros" | "uniform" | "circle" |
+                 "offsets" | "glyph" | "matrices")
+
+Any problem (unknown key, wrong type, a Δ that violates (4a)-(4c), a non-positive gain, ...) raises
+:class:`MissionConfigError` naming the file, the key and the reason.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import guidance as g
+from guidance.kinematic import Scheme, TauIntegrator
+
+
+class MissionConfigError(ValueError):
+    """A mission file is malformed; the message names the file, the key and the reason."""
+
+    def __init__(self, path: Path | str, key: str, reason: str) -> None:
+        self.path, self.key, self.reason = str(path), key, reason
+        super().__init__(f"{path}: {key}: {reason}")
+
+
+class FieldKind(Enum):
+    GVF = "gvf"
+    DGVF = "dgvf"
+    NGVF = "ngvf"
+    DNGVF = "dngvf"
+
+
+class SurfaceKind(Enum):
+    CIRCLE = "circle"  # the path of Sec. III.A (m = 1)
+    CYLINDER = "cylinder"
+    TORUS = "torus"
+    PLANE = "plane"
+    APPENDIX_A = "appendix-a"  # the ablation's PT-frame surface
+
+
+class GraphKind(Enum):
+    RING = "ring"
+    DIRECTED_RING = "directed-ring"
+    COMPLETE = "complete"
+
+
+class FormationKind(Enum):
+    ZEROS = "zeros"  # all Δ = 0
+    UNIFORM = "uniform"  # robots evenly over `span` of one virtual coordinate
+    CIRCLE = "circle"  # offsets on an ellipse in the (τ1, τ2) plane
+    OFFSETS = "offsets"  # per-robot offsets d1, d2 (Δ_k[i, j] = d_k[i] - d_k[j])
+    GLYPH = "glyph"  # a bitmap: '#' cells are robots, columns along τ1, rows along τ2
+    MATRICES = "matrices"  # the Δ matrices themselves
+
+
+@dataclass(frozen=True)
+class SurfaceSpec:
+    kind: SurfaceKind
+    params: tuple[tuple[str, Any], ...]
+
+    @property
+    def m(self) -> int:
+        return 1 if self.kind is SurfaceKind.CIRCLE else 2
+
+    @property
+    def d(self) -> int:
+        return 2 if self.kind is SurfaceKind.CIRCLE else 3
+
+    def build(self) -> object:
+        p = dict(self.params)
+        if self.kind is SurfaceKind.CIRCLE:
+            return g.CirclePath(**p)
+        if self.kind is SurfaceKind.CYLINDER:
+            return g.Cylinder(**p)
+        if self.kind is SurfaceKind.TORUS:
+            return g.Torus(**p)
+        if self.kind is SurfaceKind.PLANE:
+            return g.Plane(**p)
+        from guidance.ptframe import appendix_a_surface  # built on demand (another module's job)
+
+        return appendix_a_surface(**p)
+
+
+@dataclass(frozen=True)
+class Gains:
+    k: tuple[float, ...]
+    kc: tuple[float, ...]
+    vc: float
+    singular_threshold: float
+    normalize: bool
+
+
+@dataclass(frozen=True)
+class Initial:
+    seed: int
+    tau: tuple[float, ...]
+    tau_spread: float
+    position_spread: float
+
+
+@dataclass(frozen=True)
+class PhaseSpec:
+    start: float
+    v: tuple[float, ...]
+    formation_kind: FormationKind
+    formation: g.Formation
+    label: str
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    path: Path
+    name: str
+    description: str
+    duration: float
+    window: tuple[float, float]
+    fields: tuple[FieldKind, ...]
+    dt: float
+    scheme: Scheme
+    integrator: TauIntegrator
+    substeps: int
+    surface: SurfaceSpec
+    robots: int
+    graph: GraphKind
+    gains: Gains
+    initial: Initial
+    phases: tuple[PhaseSpec, ...]
+
+    def build_graph(self) -> g.Graph:
+        if self.graph is GraphKind.RING:
+            return g.Graph.ring(self.robots)
+        if self.graph is GraphKind.DIRECTED_RING:
+            return g.Graph.ring(self.robots, directed=True)
+        return g.Graph.complete(self.robots)
+
+
+# -- reading -------------------------------------------------------------------------------------
+
+
+class _Table:
+    """One TOML table being read: typed getters that name ``file: key`` on error; unknown keys
+    are reported by :meth:`done`."""
+
+    def __init__(self, path: Path, prefix: str, data: object) -> None:
+        self.path, self.prefix = path, prefix
+        if not isinstance(data, dict):
+            raise MissionConfigError(path, prefix, f"must be a table, got {_tname(data)}")
+        self.data = data
+        self.seen: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.prefix}.{name}" if self.prefix else name
+
+    def error(self, name: str, reason: str) -> MissionConfigError:
+        return MissionConfigError(self.path, self.key(name), reason)
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def raw(self, name: str, default: object = ...) -> object:
+        self.seen.add(name)
+        if name not in self.data:
+            if default is ...:
+                raise self.error(name, "missing required key")
+            return default
+        return self.data[name]
+
+    def number(self, name: str, default: object = ..., *, positive: bool = False,
+               nonneg: bool = False) -> float:
+        val = self.raw(name, default)
+        if isinstance(val, bool) or not isinstance(val, (int, float)):
+            raise self.error(name, f"expected a number, got {_tname(val)} {val!r}")
+        x = float(val)
+        if not math.isfinite(x):
+            raise self.error(name, f"must be finite, got {val!r}")
+        if positive and not x > 0:
+            raise self.error(name, f"must be > 0, got {val!r}")
+        if nonneg and x < 0:
+            raise self.error(name, f"must be >= 0, got {val!r}")
+        return x
+
+    def integer(self, name: str, default: object = ..., *, minimum: int | None = None) -> int:
+        val = self.raw(name, default)
+        if isinstance(val, bool) or not isinstance(val, int):
+            raise self.error(name, f"expected an integer, got {_tname(val)} {val!r}")
+        if minimum is not None and val < minimum:
+            raise self.error(name, f"must be >= {minimum}, got {val}")
+        return int(val)
+
+    def string(self, name: str, default: object = ...) -> str:
+        val = self.raw(name, default)
+        if not isinstance(val, str):
+            raise self.error(name, f"expected a string, got {_tname(val)} {val!r}")
+        return val
+
+    def boolean(self, name: str, default: object = ...) -> bool:
+        val = self.raw(name, default)
+        if not isinstance(val, bool):
+            raise self.error(name, f"expected true or false, got {_tname(val)} {val!r}")
+        return val
+
+    def numbers(self, name: str, default: object = ..., *, length: int | None = None,
+                positive: bool = False) -> tuple[float, ...]:
+        val = self.raw(name, default)
+        if isinstance(val, (int, float)) and not isinstance(val, bool) and length is not None:
+            val = [val] * length  # a scalar stands for every entry
+        if not isinstance(val, list) or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for x in val
+        ):
+            raise self.error(name, f"expected a list of numbers, got {_tname(val)} {val!r}")
+        if length is not None and len(val) != length:
+            raise self.error(name, f"expected {length} entries, got {len(val)}")
+        out = tuple(float(x) for x in val)
+        if not all(math.isfinite(x) for x in out):
+            raise self.error(name, f"entries must be finite, got {val!r}")
+        if positive and not all(x > 0 for x in out):
+            raise self.error(name, f"entries must be > 0, got {val!r}")
+        return out
+
+    def enum(self, name: str, cls: type[Enum], default: object = ...) -> Any:
+        val = self.raw(name, default)
+        if isinstance(val, cls):
+            return val
+        for member in cls:
+            if val == member.value:
+                return member
+        allowed = ", ".join(repr(m.value) for m in cls)
+        raise self.error(name, f"unknown value {val!r}; expected one of {allowed}")
+
+    def sub(self, name: str, default: object = ...) -> _Table:
+        return _Table(self.path, self.key(name), self.raw(name, default))
+
+    def done(self) -> None:
+        extra = sorted(set(self.data) - self.seen)
+        if extra:
+            allowed = ", ".join(sorted(self.seen))
+            raise self.error(extra[0], f"unknown key (allowed here: {allowed})")
+
+
+def _tname(val: object) -> str:
+    return {str: "string", bool: "boolean", int: "integer", float: "number", list: "list",
+            dict: "table"}.get(type(val), type(val).__name__)
+
+
+_SURFACE_KEYS: dict[SurfaceKind, tuple[str, ...]] = {
+    SurfaceKind.CIRCLE: ("radius", "rate"),
+    SurfaceKind.CYLINDER: ("radius",),
+    SurfaceKind.TORUS: ("major_radius", "minor_radius"),
+    SurfaceKind.PLANE: ("origin", "u", "w"),
+    SurfaceKind.APPENDIX_A: ("samples",),
+}
+
+
+def load_mission(path: str | Path) -> MissionConfig:
+    """Read and validate the mission file at ``path``; raises :class:`MissionConfigError`."""
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            data = tomllib.load(fh)
+    except OSError as exc:
+        raise MissionConfigError(p, "(file)", f"cannot read: {exc.strerror or exc}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise MissionConfigError(p, "(syntax)", str(exc)) from exc
+    return parse_mission(data, p)
+
+
+def parse_mission(data: dict[str, Any], path: Path | str = "<mission>") -> MissionConfig:
+    """Validate an already parsed TOML document (``path`` is used in messages only)."""
+    p = Path(path)
+    top = _Table(p, "", data)
+
+    mission = top.sub("mission")
+    name = mission.string("name")
+    description = mission.string("description", "")
+    duration = mission.number("duration", positive=True)
+    window = mission.numbers("window", [0.5 * duration, duration], length=2)
+    if not (0 <= window[0] < window[1] <= duration):
+        raise mission.error("window", f"must satisfy 0 <= a < b <= duration ({duration}),"
+                            f" got {list(window)}")
+    fields_raw = mission.raw("fields", [f.value for f in FieldKind])
+    if not isinstance(fields_raw, list) or not fields_raw:
+        raise mission.error("fields", f"expected a non-empty list of field names, got {fields_raw!r}")
+    fields = []
+    for i, item in enumerate(fields_raw):
+        try:
+            fields.append(FieldKind(item))
+        except ValueError:
+            allowed = ", ".join(repr(f.value) for f in FieldKind)
+            raise mission.error(f"fields[{i}]", f"unknown field {item!r}; expected one of"
+                                f" {allowed}") from None
+    mission.done()
+
+    guidance = top.sub("guidance", {})
+    dt = guidance.number("dt", 0.1, positive=True)
+    scheme = guidance.enum("scheme", Scheme, Scheme.HOLD_VELOCITY)
+    integrator = guidance.enum("integrator", TauIntegrator, TauIntegrator.EXPONENTIAL)
+    substeps = guidance.integer("substeps", 1, minimum=1)
+    guidance.done()
+    if abs(round(duration / dt) * dt - duration) > 1e-9 * duration:
+        raise mission.error("duration", f"{duration} is not a multiple of guidance.dt = {dt}")
+
+    surface = _surface(top.sub("surface"))
+    m = surface.m
+
+    team = top.sub("team")
+    robots = team.integer("robots", minimum=1)
+    graph = team.enum("graph", GraphKind, GraphKind.RING)
+    team.done()
+
+    gains_t = top.sub("gains")
+    gains = Gains(
+        k=gains_t.numbers("k", length=surface.d, positive=True),
+        kc=gains_t.numbers("kc", length=m, positive=True),
+        vc=gains_t.number("vc", positive=True),
+        singular_threshold=gains_t.number("singular_threshold", 0.1, positive=True),
+        normalize=gains_t.boolean("normalize", True),
+    )
+    if not gains.singular_threshold < 1:
+        raise gains_t.error("singular_threshold", f"must be in (0, 1), got {gains.singular_threshold}")
+    gains_t.done()
+    if not gains.normalize:
+        bad = [f.value for f in fields if f in (FieldKind.NGVF, FieldKind.DNGVF)]
+        if bad:
+            raise gains_t.error("normalize", f"false applies to gvf and dgvf only; mission.fields"
+                                f" also names {bad}")
+
+    init_t = top.sub("initial", {})
+    initial = Initial(
+        seed=init_t.integer("seed", 0, minimum=0),
+        tau=init_t.numbers("tau", [0.0] * m, length=m),
+        tau_spread=init_t.number("tau_spread", 0.0, nonneg=True),
+        position_spread=init_t.number("position_spread", 0.0, nonneg=True),
+    )
+    init_t.done()
+
+    raw_phases = top.raw("phase")
+    if not isinstance(raw_phases, list) or not raw_phases:
+        raise top.error("phase", "expected one or more [[phase]] tables")
+    phases: list[PhaseSpec] = []
+    for i, item in enumerate(raw_phases):
+        pt = _Table(p, f"phase[{i}]", item)
+        start = pt.number("start", 0.0 if i == 0 else ..., nonneg=True)
+        if i == 0 and start != 0:
+            raise pt.error("start", f"the first phase must start at 0, got {start}")
+        if i > 0 and not start > phases[-1].start:
+            raise pt.error("start", f"must be after phase[{i - 1}].start = {phases[-1].start}")
+        if start >= duration:
+            raise pt.error("start", f"must be before mission.duration = {duration}, got {start}")
+        q = start / dt
+        if abs(q - round(q)) > 1e-9 * max(1.0, q):
+            raise pt.error("start", f"must be a multiple of guidance.dt = {dt}, got {start}")
+        v = pt.numbers("v", length=m)
+        if not any(v):
+            raise pt.error("v", "must not be all zero (the propagation term would vanish)")
+        label = pt.string("label", f"phase {i + 1}")
+        kind, formation = _formation(pt.sub("formation"), robots, m)
+        pt.done()
+        phases.append(PhaseSpec(start, v, kind, formation, label))
+    top.done()
+
+    return MissionConfig(
+        path=p, name=name, description=description, duration=duration, window=window,
+        fields=tuple(fields), dt=dt, scheme=scheme, integrator=integrator, substeps=substeps,
+        surface=surface, robots=robots, graph=graph, gains=gains, initial=initial,
+        phases=tuple(phases),
+    )
+
+
+def _surface(t: _Table) -> SurfaceSpec:
+    kind = t.enum("kind", SurfaceKind)
+    params: list[tuple[str, Any]] = []
+    for key in _SURFACE_KEYS[kind]:
+        if not t.has(key):
+            t.seen.add(key)
+            continue
+        if kind is SurfaceKind.PLANE:
+            params.append((key, t.numbers(key, length=3)))
+        elif kind is SurfaceKind.APPENDIX_A:
+            params.append(("n", t.integer(key, minimum=3)))
+        else:
+            params.append((key, t.number(key, positive=True)))
+    t.done()
+    spec = SurfaceSpec(kind, tuple(params))
+    if kind is not SurfaceKind.APPENDIX_A:
+        try:
+            spec.build()
+        except (ValueError, TypeError) as exc:
+            raise t.error("kind", f"invalid {kind.value} surface: {exc}") from exc
+    return spec
+
+
+def _formation(t: _Table, n: int, m: int) -> tuple[FormationKind, g.Formation]:
+    kind = t.enum("kind", FormationKind)
+    build: Callable[[], g.Formation]
+    if kind is FormationKind.ZEROS:
+        def build() -> g.Formation:
+            return g.Formation.zeros(n, m)
+    elif kind is FormationKind.UNIFORM:
+        coord = t.integer("coordinate", minimum=1)
+        if coord > m:
+            raise t.error("coordinate", f"must be 1..{m} for this surface, got {coord}")
+        span = t.number("span", positive=True)
+        offsets = [np.zeros(n) for _ in range(m)]
+        offsets[coord - 1] = np.arange(n) * span / n
+
+        def build() -> g.Formation:
+            return g.Formation.from_offsets(*offsets)
+    elif kind is FormationKind.CIRCLE:
+        if m != 2:
+            raise t.error("kind", "a circular formation needs two virtual coordinates")
+        radius = t.numbers("radius", length=2, positive=True)
+        ang = 2 * np.pi * np.arange(n) / n
+
+        def build() -> g.Formation:
+            return g.Formation.from_offsets(radius[0] * np.cos(ang), radius[1] * np.sin(ang))
+    elif kind is FormationKind.OFFSETS:
+        vecs = [np.array(t.numbers(f"d{k + 1}", length=n)) for k in range(m)]
+
+        def build() -> g.Formation:
+            return g.Formation.from_offsets(*vecs)
+    elif kind is FormationKind.GLYPH:
+        if m != 2:
+            raise t.error("kind", "a glyph formation needs two virtual coordinates")
+        rows = t.raw("rows")
+        if not isinstance(rows, list) or not rows or not all(isinstance(r, str) for r in rows):
+            raise t.error("rows", f"expected a list of strings, got {_tname(rows)}")
+        spacing = t.numbers("spacing", length=2, positive=True)
+        d1, d2 = glyph_offsets(rows, spacing)
+        if d1.size != n:
+            raise t.error("rows", f"the glyph has {d1.size} '#' cells but team.robots = {n}")
+
+        def build() -> g.Formation:
+            return g.Formation.from_offsets(d1, d2)
+    else:
+        mats = []
+        for k in range(m):
+            key = f"delta{k + 1}"
+            raw = t.raw(key)
+            try:
+                arr = np.asarray(raw, dtype=float)
+            except (TypeError, ValueError):
+                raise t.error(key, "expected a matrix of numbers (a list of lists)") from None
+            if arr.shape != (n, n):
+                raise t.error(key, f"expected shape ({n}, {n}) for team.robots = {n},"
+                              f" got {arr.shape}")
+            mats.append(arr)
+        try:
+            formation = g.Formation(*mats)
+        except (ValueError, TypeError) as exc:
+            # the message names the offending entry, e.g. "delta1[0, 2] = ... violates (4c)"
+            key = str(exc).split("[", 1)[0] if str(exc).startswith("delta") else "kind"
+            raise t.error(key, f"Δ inconsistent: {exc}") from exc
+        t.done()
+        return kind, formation
+    t.done()
+    try:
+        formation = build()
+    except (ValueError, TypeError) as exc:
+        raise t.error("kind", str(exc)) from exc
+    if formation.n != n:
+        raise t.error("kind", f"formation is for {formation.n} robots, team.robots = {n}")
+    return kind, formation
+
+
+def glyph_offsets(rows: list[str], spacing: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets (d1, d2), each (N,), of the ``'#'`` cells of a bitmap; any other character is empty.
+
+    Column ``c`` maps to ``τ1 = -c · spacing[0]`` (the first column leads, since the ablation's
+    ``v`` drives τ1 downward) and row ``r`` to ``τ2 = -r · spacing[1]`` (the first row is the top).
+    Robots are numbered column by column, left to right, top to bottom within a column, so ring
+    neighbours are neighbours in the picture. Offsets are centred on the glyph's middle.
+    """
+    width = max(len(r) for r in rows)
+    cells = [(c, r) for c in range(width) for r, row in enumerate(rows)
+             if c < len(row) and row[c] == "#"]
+    if not cells:
+        return np.zeros(0), np.zeros(0)
+    col = np.array([c for c, _ in cells], dtype=float)
+    row = np.array([r for _, r in cells], dtype=float)
+    d1 = -(col - 0.5 * (width - 1)) * spacing[0]
+    d2 = -(row - 0.5 * (len(rows) - 1)) * spacing[1]
+    return d1, d2

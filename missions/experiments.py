@@ -1,0 +1,126 @@
+"""Turn a :class:`~missions.config.MissionConfig` into runs of :func:`guidance.kinematic.run`."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+import guidance as g
+from guidance.kinematic import Averages, KinematicResult, Phase, run, scatter_positions
+
+from .config import FieldKind, MissionConfig, load_mission
+
+MISSIONS_DIR = Path(__file__).resolve().parent
+
+# Table I of the paper (avg over 150-500 s of ‖e_s‖ [m], |e_c1|, |e_c2|), TAES formation
+PAPER_TABLE_I: dict[FieldKind, tuple[float, float, float]] = {
+    FieldKind.GVF: (3.90, 2.00, 2.59),
+    FieldKind.DGVF: (0.33, 2.34, 2.69),
+    FieldKind.NGVF: (2.23, 1.21, 1.14),
+    FieldKind.DNGVF: (0.73, 0.38, 0.19),
+}
+
+
+@dataclass(frozen=True)
+class MethodRun:
+    """One field's run of a mission and its window averages."""
+
+    field: FieldKind
+    result: KinematicResult
+    averages: Averages
+
+
+def mission_path(name: str) -> Path:
+    """Path of a bundled mission file (``"ablation-taes"`` -> ``missions/ablation-taes.toml``)."""
+    return MISSIONS_DIR / f"{name}.toml"
+
+
+def with_seed(cfg: MissionConfig, seed: int | None) -> MissionConfig:
+    if seed is None:
+        return cfg
+    if seed < 0:
+        raise g.ParameterError(f"--seed must be >= 0, got {seed}")
+    return replace(cfg, initial=replace(cfg.initial, seed=int(seed)))
+
+
+def build_phases(cfg: MissionConfig, kind: FieldKind, surface: object | None = None) -> list[Phase]:
+    """One :class:`Phase` per ``[[phase]]`` of the mission, for the field ``kind``."""
+    surf = cfg.surface.build() if surface is None else surface
+    graph = cfg.build_graph()
+    gains = cfg.gains
+    out = []
+    for ph in cfg.phases:
+        fld = g.make_field(
+            kind.value, surface=surf, graph=graph, formation=ph.formation, k=gains.k,
+            kc=gains.kc, v=ph.v, vc=gains.vc, singular_threshold=gains.singular_threshold,
+            normalize=gains.normalize,
+        )
+        out.append(Phase(ph.start, fld, ph.label))
+    return out
+
+
+def initial_state(cfg: MissionConfig, surface: object | None = None) -> np.ndarray:
+    """``ξ0`` (n, d + m) from the mission's ``[initial]`` table and its seed (deterministic)."""
+    surf = cfg.surface.build() if surface is None else surface
+    rng = np.random.default_rng(cfg.initial.seed)
+    n, m = cfg.robots, cfg.surface.m
+    tau = np.broadcast_to(np.asarray(cfg.initial.tau, dtype=float), (n, m)).copy()
+    if cfg.initial.tau_spread > 0:
+        tau = tau + rng.uniform(-cfg.initial.tau_spread, cfg.initial.tau_spread, size=(n, m))
+    return scatter_positions(surf, tau, rng, cfg.initial.position_spread)
+
+
+def run_mission(
+    cfg: MissionConfig,
+    kind: FieldKind,
+    *,
+    surface: object | None = None,
+    progress: Callable[[float], None] | None = None,
+    **overrides: object,
+) -> MethodRun:
+    """Run the mission under field ``kind``; ``overrides`` replace run() options (dt, substeps...)."""
+    surf = cfg.surface.build() if surface is None else surface
+    opts: dict[str, object] = dict(dt=cfg.dt, scheme=cfg.scheme, integrator=cfg.integrator,
+                                   substeps=cfg.substeps)
+    opts.update(overrides)
+    res = run(initial_state(cfg, surf), build_phases(cfg, kind, surf), cfg.duration,
+              progress=progress, **opts)  # type: ignore[arg-type]
+    return MethodRun(kind, res, res.averages(*cfg.window))
+
+
+def stderr_progress(label: str) -> Callable[[float], None]:
+    """A progress callback printing ``label NN%`` to stderr on one line."""
+    last = [-1]
+
+    def report(frac: float) -> None:
+        pct = int(frac * 100)
+        if pct // 10 != last[0] // 10 or pct == 100:
+            last[0] = pct
+            end = "\n" if pct >= 100 else ""
+            print(f"\r  {label:<8} {pct:3d}%", end=end, file=sys.stderr, flush=True)
+
+    return report
+
+
+def run_all(
+    cfg: MissionConfig,
+    fields: tuple[FieldKind, ...] | None = None,
+    *,
+    show_progress: bool = True,
+    **overrides: object,
+) -> dict[FieldKind, MethodRun]:
+    """Run every field of the mission (or ``fields``), in order."""
+    surf = cfg.surface.build()
+    out = {}
+    for kind in fields or cfg.fields:
+        prog = stderr_progress(kind.value) if show_progress else None
+        out[kind] = run_mission(cfg, kind, surface=surf, progress=prog, **overrides)
+    return out
+
+
+def load_bundled(name: str) -> MissionConfig:
+    return load_mission(mission_path(name))
