@@ -11,6 +11,8 @@ from collections.abc import Sequence
 # stored as ``func`` and returns the process exit code
 COMMAND_MODULES = [
     "missions.cmd_demo",
+    "missions.cmd_kinematic",
+    "missions.cmd_ablation",
 ]
 
 

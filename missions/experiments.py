@@ -92,16 +92,20 @@ def run_mission(
     return MethodRun(kind, res, res.averages(*cfg.window))
 
 
-def stderr_progress(label: str) -> Callable[[float], None]:
-    """A progress callback printing ``label NN%`` to stderr on one line."""
+def stderr_progress(label: str, newline: bool = False) -> Callable[[float], None]:
+    """A progress callback printing ``label NN%`` to stderr every 10 %, on one line (or one line
+    per report with ``newline``, for several processes sharing stderr)."""
     last = [-1]
 
     def report(frac: float) -> None:
         pct = int(frac * 100)
-        if pct // 10 != last[0] // 10 or pct == 100:
+        if pct // 10 != last[0] // 10:
             last[0] = pct
-            end = "\n" if pct >= 100 else ""
-            print(f"\r  {label:<8} {pct:3d}%", end=end, file=sys.stderr, flush=True)
+            if newline:
+                print(f"  {label:<6} {pct:3d}%", file=sys.stderr, flush=True)
+            else:
+                end = "\n" if pct >= 100 else ""
+                print(f"\r  {label:<6} {pct:3d}%", end=end, file=sys.stderr, flush=True)
 
     return report
 
@@ -120,6 +124,51 @@ def run_all(
         prog = stderr_progress(kind.value) if show_progress else None
         out[kind] = run_mission(cfg, kind, surface=surf, progress=prog, **overrides)
     return out
+
+
+def _worker(cfg: MissionConfig, kind: FieldKind, show_progress: bool,
+            overrides: dict[str, object]) -> MethodRun:
+    prog = stderr_progress(kind.value, newline=True) if show_progress else None
+    return run_mission(cfg, kind, progress=prog, **overrides)
+
+
+def run_fields(
+    cfg: MissionConfig,
+    fields: tuple[FieldKind, ...] | None = None,
+    *,
+    jobs: int = 1,
+    show_progress: bool = True,
+    **overrides: object,
+) -> dict[FieldKind, MethodRun]:
+    """Like :func:`run_all`, with the fields spread over ``jobs`` processes when ``jobs > 1``.
+
+    Workers are spawned with single-threaded BLAS: the runner's 51 × 51 eigen-decompositions are
+    slower multi-threaded, and the processes already use the cores.
+    """
+    kinds = tuple(fields or cfg.fields)
+    if jobs <= 1 or len(kinds) == 1:
+        return run_all(cfg, kinds, show_progress=show_progress, **overrides)
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
+    os.environ.update({k: "1" for k in _BLAS_THREADS})
+    try:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(kinds)),
+                                 mp_context=mp.get_context("spawn")) as pool:
+            futures = {k: pool.submit(_worker, cfg, k, show_progress, dict(overrides))
+                       for k in kinds}
+            return {k: f.result() for k, f in futures.items()}
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def load_bundled(name: str) -> MissionConfig:
