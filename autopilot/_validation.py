@@ -10,6 +10,8 @@ from .errors import AutopilotTypeError, NonFiniteError, ParameterError, ShapeErr
 
 def finite(name: str, value: object) -> float:
     """Return ``value`` as a float, requiring it finite."""
+    if isinstance(value, str | bytes):  # float("5") would pass silently
+        raise AutopilotTypeError(f"{name} must be a number, got {type(value).__name__}")
     try:
         x = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError) as exc:
@@ -32,6 +34,8 @@ def finite3(name: str, value: Sequence[float]) -> tuple[float, float, float]:
 
 def check_dt(dt: object) -> float:
     """Return ``dt`` as a float, requiring it finite and > 0 (a bad clock is a caller bug)."""
+    if isinstance(dt, str | bytes):
+        raise AutopilotTypeError(f"dt must be a number, got {type(dt).__name__}")
     try:
         x = float(dt)  # type: ignore[arg-type]
     except (TypeError, ValueError) as exc:
@@ -44,6 +48,8 @@ def check_dt(dt: object) -> float:
 def param(owner: str, name: str, value: object, *, lo: float | None = None, hi: float | None = None,
           lo_open: bool = False) -> float:
     """Check one dataclass field: finite and within ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``)."""
+    if isinstance(value, str | bytes):
+        raise AutopilotTypeError(f"{owner}.{name} must be a number, got {type(value).__name__}")
     try:
         x = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError) as exc:

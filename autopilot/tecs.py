@@ -7,7 +7,8 @@ normalised throttle. Per step:
 
 1. Airspeed filter: a critically damped complementary filter (bandwidth FW_T_SPD_OMEGA) gives V̂
    and V̂̇ (sub-stepped for long dt so it stays stable).
-2. Underspeed ratio ``r`` ramps 0 → 1 as V̂ falls from FW_AIRSPD_MIN to FW_AIRSPD_STALL. It moves
+2. Underspeed ratio ``r`` ramps 0 → 1 as V̂ falls from FW_AIRSPD_MIN to halfway between it and
+   FW_AIRSPD_STALL. It moves
    the speed setpoint to FW_AIRSPD_MIN, the pitch weighting to speed only, the throttle to
    FW_THR_MAX, and freezes the throttle integrator: altitude is traded for airspeed.
 3. Setpoints: ``V̇_sp = (V_sp − V̂)/FW_T_TAS_TC`` (bounded by half the climb/sink energy rates);
@@ -76,6 +77,7 @@ class Tecs:
             raise ParameterError(f"params must be TecsParams, got {type(p).__name__}")
         a = p.airspeed
         self._v_stall, self._v_min, self._v_max = a.fw_airspd_stall, a.fw_airspd_min, a.fw_airspd_max
+        self._us_span = 0.5 * (self._v_min - self._v_stall)  # underspeed ramp width [m/s]
         self._ste_max = p.fw_t_clmb_max * G  # [m²/s³] total energy rate at FW_THR_MAX
         self._ste_min = -p.fw_t_sink_min * G  # [m²/s³] total energy rate at FW_THR_MIN
         self._ste_to_thr = 1.0 / (self._ste_max - self._ste_min)
@@ -137,7 +139,7 @@ class Tecs:
         tas_div = max(tas, _MIN_TAS)
 
         # 2. underspeed
-        r_us = min(1.0, max(0.0, (self._v_min - tas) / (self._v_min - self._v_stall)))
+        r_us = min(1.0, max(0.0, (self._v_min - tas) / self._us_span))
         v_sp = min(self._v_max, max(self._v_min, v_sp))
         v_sp = r_us * self._v_min + (1.0 - r_us) * v_sp
 

@@ -1,0 +1,159 @@
+"""Multicopter position/attitude/rate control and the quad-X mixer on point-mass and rigid-body plants."""
+
+import math
+
+import numpy as np
+import pytest
+
+from autopilot import (
+    G,
+    McAttitudeControl,
+    McPositionControl,
+    McPositionParams,
+    NonFiniteError,
+    ParameterError,
+    ShapeError,
+    TimeStepError,
+    euler_to_quat,
+    mix_quad_x,
+    quat_rotate,
+    thrust_to_attitude,
+)
+
+DT = 0.02
+
+
+class PointMass3D:
+    """Point mass whose attitude follows the setpoint with a 0.1 s lag; hover at thrust 0.55."""
+
+    def __init__(self, hover=0.55, tau=0.1):
+        self.pos = np.zeros(3)
+        self.vel = np.zeros(3)
+        self.att = np.zeros(3)  # roll, pitch, yaw
+        self.thrust = 0.0
+        self.hover, self.tau = hover, tau
+
+    def step(self, dt, sp):
+        self.att += (np.array([sp.roll, sp.pitch, sp.yaw]) - self.att) / self.tau * dt
+        self.thrust += (sp.thrust - self.thrust) / self.tau * dt
+        f = quat_rotate(euler_to_quat(*self.att), (0.0, 0.0, -self.thrust * G / self.hover))
+        acc = np.array(f) + np.array((0.0, 0.0, G))
+        if self.pos[2] >= 0.0 and acc[2] > 0.0:  # on the ground
+            acc[:] = 0.0
+            self.vel[:] = 0.0
+        self.vel += acc * dt
+        self.pos += self.vel * dt
+
+
+def takeoff(seconds=60.0, target=(0.0, 0.0, -80.0)):
+    ctl, plant = McPositionControl(), PointMass3D()
+    rows = []
+    for i in range(int(seconds / DT)):
+        sp = ctl.step(DT, position=tuple(plant.pos), velocity=tuple(plant.vel), position_sp=target,
+                      yaw_sp=0.3, takeoff=True)
+        plant.step(DT, sp)
+        rows.append((i * DT, *plant.pos, *plant.vel, sp.thrust, sp.roll, sp.pitch))
+    return np.array(rows)
+
+
+def test_climb_to_80m_within_35s_and_hold():
+    rows = takeoff()
+    t, alt, climb = rows[:, 0], -rows[:, 3], -rows[:, 6]
+    reached = t[np.nonzero(np.abs(alt - 80.0) > 0.5)[0][-1]] + DT
+    assert reached < 35.0  # measured 27.5 s
+    assert np.max(np.abs(alt[t > reached] - 80.0)) < 0.5
+    assert np.max(climb) <= McPositionParams().mpc_tko_speed + 0.1  # climbs at the set rate
+    assert np.max(np.abs(rows[:, 1:3])) < 0.05  # stays over the takeoff point
+    p = McPositionParams()
+    assert np.all((rows[:, 7] >= p.mpc_thr_min - 1e-12) & (rows[:, 7] <= p.mpc_thr_max + 1e-12))
+
+
+def test_horizontal_move_respects_tilt_and_speed_limits():
+    ctl, plant = McPositionControl(), PointMass3D()
+    plant.pos[:] = (0.0, 0.0, -50.0)
+    p = McPositionParams()
+    tilt = []
+    for _ in range(int(40 / DT)):
+        sp = ctl.step(DT, position=tuple(plant.pos), velocity=tuple(plant.vel),
+                      position_sp=(200.0, -100.0, -50.0), yaw_sp=0.0)
+        plant.step(DT, sp)
+        tilt.append(math.acos(math.cos(sp.roll) * math.cos(sp.pitch)))
+        assert math.hypot(*sp.velocity_sp[:2]) <= p.mpc_xy_vel_max + 1e-9
+    assert max(tilt) <= math.radians(p.mpc_tiltmax_air) + 1e-9
+    np.testing.assert_allclose(plant.pos, (200.0, -100.0, -50.0), atol=1.0)
+
+
+def test_thrust_to_attitude_known_values():
+    assert thrust_to_attitude((0.0, 0.0, -0.5), 0.0) == pytest.approx((0.0, 0.0, 0.5))
+    # accelerate north: nose down
+    roll, pitch, _ = thrust_to_attitude((0.2, 0.0, -0.5), 0.0)
+    assert roll == pytest.approx(0.0, abs=1e-12) and pitch == pytest.approx(-math.atan(0.4))
+    # accelerate east with yaw 0: roll right
+    roll, pitch, _ = thrust_to_attitude((0.0, 0.2, -0.5), 0.0)
+    assert roll > 0.0 and pitch == pytest.approx(0.0, abs=1e-12)
+    # the attitude reproduces the thrust direction, for any yaw
+    for yaw in (0.0, 1.0, -2.5):
+        t = (0.1, -0.3, -0.6)
+        r, p, mag = thrust_to_attitude(t, yaw)
+        body = quat_rotate(euler_to_quat(r, p, yaw), (0.0, 0.0, -mag))
+        np.testing.assert_allclose(body, t, atol=1e-12)
+    assert thrust_to_attitude((0.0, 0.0, 0.0), 1.0) == (0.0, 0.0, 0.0)
+
+
+def test_mixer_signs_and_saturation():
+    # motors: 1 front-right, 2 rear-left, 3 front-left, 4 rear-right
+    assert mix_quad_x(0.5, 0.0, 0.0, 0.0) == (0.5, 0.5, 0.5, 0.5)
+    m = mix_quad_x(0.5, 0.1, 0.0, 0.0)  # roll right: left motors up
+    assert m[1] > m[0] and m[2] > m[3]
+    m = mix_quad_x(0.5, 0.0, 0.1, 0.0)  # nose up: front motors up
+    assert m[0] > m[1] and m[2] > m[3]
+    m = mix_quad_x(0.5, 0.0, 0.0, 0.1)  # yaw right: CCW motors (1, 2) up
+    assert m[0] > m[2] and m[1] > m[3]
+    # saturated: roll kept by moving the collective, yaw only with headroom, all in [0, 1]
+    m = mix_quad_x(0.95, 0.2, 0.0, 0.5)
+    assert all(0.0 <= x <= 1.0 for x in m)
+    assert (m[1] - m[0]) == pytest.approx(0.4, abs=1e-12)
+    m = mix_quad_x(0.5, 2.0, 2.0, 2.0)
+    assert all(0.0 <= x <= 1.0 for x in m)
+
+
+def test_attitude_and_rate_loops_on_a_rigid_body():
+    # rotational plant: ω̇ = 150 · torque (rad/s² per unit torque, a 4-5 kg quad), small drag
+    ctl = McAttitudeControl()
+    att = np.zeros(3)
+    w = np.zeros(3)
+    sp = (math.radians(20.0), math.radians(-10.0), 0.5)
+    hist = []
+    for _ in range(int(3.0 / 0.004)):
+        out = ctl.step(0.004, roll_sp=sp[0], pitch_sp=sp[1], yaw_sp=sp[2], thrust=0.5, roll=att[0],
+                       pitch=att[1], yaw=att[2], rates=tuple(w))
+        w += (150.0 * np.array(out.torque) - 0.5 * w) * 0.004
+        att += w * 0.004  # small angles: Euler rates ≈ body rates
+        hist.append(att.copy())
+        assert all(0.0 <= m <= 1.0 for m in out.motors)
+    hist = np.array(hist)
+    np.testing.assert_allclose(hist[-1], sp, atol=math.radians(1.0))
+    overshoot = np.max(hist[:, 0]) / sp[0] - 1.0
+    assert overshoot < 0.15  # measured 10 %, 5 % settling 0.62 s
+
+
+def test_mc_bad_input():
+    ctl = McPositionControl()
+    kw = dict(position=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0), position_sp=(0.0, 0.0, -10.0), yaw_sp=0.0)
+    with pytest.raises(TimeStepError):
+        ctl.step(-1.0, **kw)
+    with pytest.raises(NonFiniteError, match=r"^position\[2\] must be finite"):
+        ctl.step(DT, **{**kw, "position": (0.0, 0.0, math.nan)})
+    with pytest.raises(ShapeError, match=r"velocity must have length 3"):
+        ctl.step(DT, **{**kw, "velocity": (0.0, 0.0)})
+    with pytest.raises(ParameterError, match=r"mpc_thr_min .* must be < mpc_thr_hover"):
+        McPositionParams(mpc_thr_min=0.6, mpc_thr_hover=0.5)
+    with pytest.raises(ParameterError, match=r"mpc_tiltmax_air must be <= 89"):
+        McPositionParams(mpc_tiltmax_air=95.0)
+    att = McAttitudeControl()
+    with pytest.raises(NonFiniteError, match=r"^thrust must be finite"):
+        att.step(DT, roll_sp=0, pitch_sp=0, yaw_sp=0, thrust=math.inf, roll=0, pitch=0, yaw=0,
+                 rates=(0, 0, 0))
+    # a huge dt resets the memory and still gives finite, limited output
+    out = ctl.step(100.0, **kw)
+    assert all(math.isfinite(x) for x in (out.roll, out.pitch, out.thrust))

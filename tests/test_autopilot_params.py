@@ -1,0 +1,73 @@
+"""Parameter sets: defaults valid, inverted limits and bad values raise clear errors; error classes."""
+
+import math
+
+import pytest
+
+import autopilot as ap
+from autopilot import (
+    AutopilotError,
+    AutopilotTypeError,
+    FwAirspeedParams,
+    ParameterError,
+    TecsParams,
+)
+
+
+@pytest.mark.parametrize("cls", [ap.FwAirspeedParams, ap.LateralParams, ap.TecsParams, ap.FwAttitudeParams,
+                                 ap.McPositionParams, ap.McAttitudeParams, ap.VtolParams])
+def test_defaults_construct_and_are_frozen(cls):
+    p = cls()
+    name = next(iter(vars(p)))
+    with pytest.raises(AttributeError):
+        setattr(p, name, 1.0)
+
+
+@pytest.mark.parametrize(("kw", "message"), [
+    (dict(fw_thr_min=0.8, fw_thr_max=0.5, fw_thr_trim=0.6), r"fw_thr_min .* must be <= fw_thr_trim"),
+    (dict(fw_thr_trim=0.9, fw_thr_max=0.8), r"fw_thr_trim .* must be <= fw_thr_max"),
+    (dict(fw_p_lim_min=20.0, fw_p_lim_max=10.0), r"fw_p_lim_min .* must be < fw_p_lim_max .* inverted"),
+    (dict(fw_t_clmb_r_sp=5.0), r"fw_t_clmb_r_sp .* must be <= fw_t_clmb_max"),
+    (dict(fw_t_sink_min=5.0), r"fw_t_sink_min .* must be <= fw_t_sink_max"),
+    (dict(fw_t_alt_tc=0.0), r"TecsParams.fw_t_alt_tc must be > 0"),
+    (dict(fw_t_thr_damp=-1.0), r"TecsParams.fw_t_thr_damp must be >= 0"),
+    (dict(fw_t_spdweight=2.5), r"TecsParams.fw_t_spdweight must be <= 2"),
+    (dict(fw_t_i_gain_thr=math.nan), r"TecsParams.fw_t_i_gain_thr must be finite"),
+    (dict(fw_thr_max=1.5), r"TecsParams.fw_thr_max must be <= 1"),
+])
+def test_tecs_params_rejected(kw, message):
+    with pytest.raises(ParameterError, match=message):
+        TecsParams(**kw)
+
+
+def test_airspeed_envelope_rejected():
+    with pytest.raises(ParameterError, match=r"fw_airspd_stall .* must be < fw_airspd_min"):
+        FwAirspeedParams(fw_airspd_stall=13.0)
+    with pytest.raises(ParameterError, match=r"fw_airspd_trim .* must be <= fw_airspd_max"):
+        FwAirspeedParams(fw_airspd_max=14.0)
+    with pytest.raises(ParameterError, match=r"FwAirspeedParams.fw_airspd_min must be finite"):
+        FwAirspeedParams(fw_airspd_min=math.inf)
+    with pytest.raises(AutopilotTypeError, match=r"TecsParams.airspeed must be FwAirspeedParams"):
+        TecsParams(airspeed=15.0)  # type: ignore[arg-type]
+    with pytest.raises(AutopilotTypeError, match=r"TecsParams.fw_t_alt_tc must be a number"):
+        TecsParams(fw_t_alt_tc="5")  # type: ignore[arg-type]
+
+
+def test_errors_subclass_builtins():
+    assert issubclass(ap.ParameterError, ValueError) and issubclass(ap.NonFiniteError, ValueError)
+    assert issubclass(ap.TimeStepError, ValueError) and issubclass(ap.ShapeError, ValueError)
+    assert issubclass(ap.AutopilotTypeError, TypeError)
+    for cls in (ap.ParameterError, ap.NonFiniteError, ap.TimeStepError, ap.ShapeError, ap.AutopilotTypeError):
+        assert issubclass(cls, AutopilotError)
+    with pytest.raises(AutopilotTypeError, match=r"dt must be a number"):
+        ap.Tecs().step("0.02", altitude=0, height_rate=0, airspeed=15, airspeed_sp=15)  # type: ignore[arg-type]
+
+
+def test_autopilot_imports_no_other_layer():
+    import sys
+
+    import autopilot.offboard  # noqa: F401
+    for mod in list(sys.modules):
+        if mod.startswith("autopilot"):
+            src = sys.modules[mod].__dict__
+            assert not any(k in src for k in ("guidance", "sim", "missions"))
