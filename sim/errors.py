@@ -1,0 +1,31 @@
+"""Exceptions raised by the simulation layer.
+
+Every error subclasses ``ValueError`` so callers can catch either the specific class or the built-in
+one; messages name the offending argument or file.
+"""
+
+from __future__ import annotations
+
+
+class SimError(Exception):
+    """Base of every simulation-layer error."""
+
+
+class AircraftError(SimError, ValueError):
+    """An aircraft model cannot be used (base of the model errors below)."""
+
+
+class UnknownAircraftError(AircraftError):
+    """No model folder of that name exists under the aircraft folder."""
+
+
+class MalformedAircraftError(AircraftError):
+    """The model folder exists but JSBSim cannot load it, or it lacks what the wrapper needs."""
+
+
+class ControlError(SimError, ValueError):
+    """A control command is non-finite, out of range or of the wrong length."""
+
+
+class InitialConditionError(SimError, ValueError):
+    """Initial conditions are non-finite or out of range."""
