@@ -61,14 +61,15 @@ def format_table(cfg: MissionConfig, runs: dict[FieldKind, MethodRun], paper: bo
     a, b = cfg.window
     head = (f"{cfg.name} (seed {cfg.initial.seed}): averages over [{a:g}, {b:g}] s"
             + ("; paper = Table I" if paper else ""))
-    cols = f"{'method':<8}{'avg‖e_s‖ [m]':>14}{'avg|e_c1|':>11}{'avg|e_c2|':>11}"
+    m = cfg.surface.m
+    cols = f"{'method':<8}{'avg‖e_s‖ [m]':>14}" + "".join(f"{f'avg|e_c{k + 1}|':>11}" for k in range(m))
     if paper:
         cols += f"{'paper ‖e_s‖':>14}{'|e_c1|':>8}{'|e_c2|':>8}"
     cols += f"{'wall [s]':>10}"
     lines = [head, cols]
     for kind, run in runs.items():
         av = run.averages
-        row = f"{kind.value.upper():<8}{av.es:>14.3f}{av.ec1:>11.3f}{av.ec2:>11.3f}"
+        row = f"{kind.value.upper():<8}{av.es:>14.3f}" + "".join(f"{x:>11.3f}" for x in av.ec)
         if paper:
             pe = PAPER_TABLE_I[kind]
             row += f"{pe[0]:>14.2f}{pe[1]:>8.2f}{pe[2]:>8.2f}"
@@ -86,8 +87,9 @@ def write_json(path: Path, cfg: MissionConfig, runs: dict[FieldKind, MethodRun])
         "window": list(cfg.window),
         "methods": {
             kind.value: {
-                "avg_es": _num(run.averages.es), "avg_ec1": _num(run.averages.ec1),
-                "avg_ec2": _num(run.averages.ec2), "wall_s": run.result.wall_s,
+                "avg_es": _num(run.averages.es),
+                **{f"avg_ec{k + 1}": _num(float(x)) for k, x in enumerate(run.averages.ec)},
+                "wall_s": run.result.wall_s,
                 "diverged_at": run.result.diverged_at,
             }
             for kind, run in runs.items()
