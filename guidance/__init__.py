@@ -3,6 +3,7 @@
 Pure maths, no I/O, vectorized over robots with numpy.
 """
 
+from .curves import AppendixACurve, C2Profile, Circle, Curve, HermiteCurve, Line
 from .errors import (
     AssumptionViolation,
     FormationError,
@@ -17,6 +18,7 @@ from .errors import (
 )
 from .fields import FIELD_NAMES, FieldTerms, GuidingField, make_field
 from .graph import Formation, Graph
+from .ptframe import PTFrameSurface, appendix_a_surface, appendix_b_surface
 from .surfaces import (
     CirclePath,
     Cylinder,
@@ -30,8 +32,12 @@ from .surfaces import (
 
 __all__ = [
     "FIELD_NAMES",
+    "AppendixACurve",
     "AssumptionViolation",
+    "C2Profile",
+    "Circle",
     "CirclePath",
+    "Curve",
     "Cylinder",
     "FieldTerms",
     "Formation",
@@ -41,7 +47,10 @@ __all__ = [
     "GuidanceError",
     "GuidanceTypeError",
     "GuidingField",
+    "HermiteCurve",
+    "Line",
     "NonFiniteError",
+    "PTFrameSurface",
     "ParameterError",
     "Plane",
     "ShapeError",
@@ -51,6 +60,8 @@ __all__ = [
     "SurfaceCheckError",
     "Torus",
     "UnknownFieldError",
+    "appendix_a_surface",
+    "appendix_b_surface",
     "check_surface",
     "make_field",
 ]

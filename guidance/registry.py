@@ -12,6 +12,8 @@ from types import MappingProxyType
 
 import numpy as np
 
+from .curves import C2Profile, Circle, Line
+from .ptframe import PTFrameSurface, appendix_a_surface, appendix_b_surface
 from .surfaces import CirclePath, Cylinder, Plane, SurfaceCheck, Torus, check_surface
 
 
@@ -32,7 +34,27 @@ def _entries() -> dict[str, SurfaceEntry]:
                               (5.0, 5.0)),
         "circle-path": SurfaceEntry(lambda: CirclePath(1.0, 2.0), (-4.0,), (4.0,)),
     }
+    base.update(
+        {
+            "ptframe-appendix-a": SurfaceEntry(appendix_a_surface, (0.0, 0.0), (28496.0, 2000.0)),
+            "ptframe-appendix-b": SurfaceEntry(appendix_b_surface, (0.0, 0.0), (23617.0, 6.28)),
+            "ptframe-line-tube": SurfaceEntry(
+                lambda: PTFrameSurface(Line((0, 0, 0), (1, 1, 0.5), domain=(0.0, 10.0)),
+                                       Circle(2.0)),
+                (0.0, -4.0), (10.0, 4.0),
+            ),
+            "ptframe-circle-profiles": SurfaceEntry(_circle_with_profiles, (-10.0, -4.0),
+                                                    (10.0, 4.0)),
+        }
+    )
     return base
+
+
+def _circle_with_profiles() -> PTFrameSurface:
+    period = 2 * np.pi / 0.5
+    scale = C2Profile(np.linspace(0, period, 6), [1.0, 1.4, 0.8, 1.2, 0.9, 1.0], periodic=True)
+    rotation = C2Profile(np.linspace(0, period, 5), [0.0, 0.6, -0.4, 0.3, 0.0], periodic=True)
+    return PTFrameSurface(Circle(20.0, rate=0.5), Circle(3.0), scale=scale, rotation=rotation)
 
 
 SURFACES: Mapping[str, SurfaceEntry] = MappingProxyType(_entries())

@@ -175,7 +175,10 @@ class CirclePath:
 
 @dataclass(frozen=True)
 class SurfaceCheck:
-    """Result of :func:`check_surface`: worst Jacobian mismatch and where it occurred."""
+    """Result of :func:`check_surface`: worst Jacobian mismatch and where it occurred.
+
+    ``max_rel_error`` is the largest entry error divided by the length of its Jacobian column.
+    """
 
     max_abs_error: float
     max_rel_error: float
@@ -242,7 +245,9 @@ def check_surface(
     scale = np.maximum(np.abs(fd), np.abs(jac))
     bad = err > atol + rtol * scale
     worst = int(np.unravel_index(np.argmax(err), err.shape)[0])
-    rel = float(np.max(err / np.maximum(scale, 1e-300)))
+    # relative to the length of the Jacobian column, so exact zeros do not read as 100 % errors
+    col = np.linalg.norm(jac, axis=1, keepdims=True)
+    rel = float(np.max(err / np.maximum(col, 1e-300)))
     if np.any(bad):
         i, c, k = (int(x) for x in np.argwhere(bad)[0])
         raise SurfaceCheckError(
