@@ -64,10 +64,10 @@ def test_errors_subclass_builtins():
 
 
 def test_autopilot_imports_no_other_layer():
+    import subprocess
     import sys
 
-    import autopilot.offboard  # noqa: F401
-    for mod in list(sys.modules):
-        if mod.startswith("autopilot"):
-            src = sys.modules[mod].__dict__
-            assert not any(k in src for k in ("guidance", "sim", "missions"))
+    code = ("import sys, autopilot; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('guidance', 'sim', 'missions')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -138,12 +138,12 @@ def test_underspeed_protection_trades_altitude_for_airspeed():
     assert_outputs_in_limits(rows)
 
 
-def test_underspeed_holds_speed_better_than_altitude_only_weighting():
+def test_underspeed_overrides_height_only_weighting():
     tecs, plant = trimmed()
     plant.thrust_max = 2.0
     v_prot = fly(tecs, plant, 40.0, 15.0, 100.0)[:, 2].min()
-    # an airframe-less comparison: with speed weighting 0 the pitch loop would hold height only;
-    # underspeed overrides that weighting, so the speed floor holds as well
+    # with FW_T_SPDWEIGHT = 0 the pitch loop holds height only; underspeed overrides that weighting,
+    # so the speed floor holds as well
     tecs0, plant0 = Tecs(TecsParams(fw_t_spdweight=0.0)), EnergyPlant()
     fly(tecs0, plant0, 40.0, 15.0, 100.0)
     plant0.thrust_max = 2.0
