@@ -7,9 +7,13 @@ surface and on a torus (ring graph). Prints a table; figures are ratios within o
 from __future__ import annotations
 
 import argparse
+import sys
 import timeit
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout, uninstalled
 
 import guidance as g
 from guidance.ptframe import appendix_a_surface
@@ -40,7 +44,7 @@ def main() -> None:
                                      k=0.1, kc=(0.5, 0.2), v=(0.5, 1.0), vc=10.0)
                 field(xi)
                 number = max(1, int(args.repeat / max(_once(field, xi), 1e-7)))
-                best = min(timeit.repeat(lambda f=field: f(xi), number=number, repeat=5)) / number
+                best = min(timeit.repeat(lambda f=field, x=xi: f(x), number=number, repeat=5)) / number
                 cells.append(f"{1 / best:>8.0f} ({best * 1e6:>5.0f})")
             print(f"{sname:<15}{n:>6}" + "".join(f"{c:>14}" for c in cells))
 
