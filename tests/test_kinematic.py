@@ -1,0 +1,265 @@
+"""Kinematic runner: the two 10 Hz schemes, τ integrators, phases, metrics, determinism, and the
+Sec. III.A circle cases."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import guidance as g
+from guidance.kinematic import (
+    KinematicResult,
+    Phase,
+    Scheme,
+    TauIntegrator,
+    _Consensus,
+    run,
+    scatter_positions,
+)
+from missions.config import FieldKind
+from missions.experiments import load_bundled, run_mission
+
+# a plane with ‖∂f/∂τ‖ = 0.1, like the Appendix A surface: the consensus part of τ̇ runs at
+# k_c λmax(L) v_c / ‖J w‖ ≈ 0.5 · 4 · 10 / 0.112 ≈ 180/s, far beyond 2/h = 20/s
+STIFF_PLANE = g.Plane(u=(0.1, 0.0, 0.0), w=(0.0, 0.1, 0.0))
+
+
+def _team(name, n=8, surface=STIFF_PLANE, seed=0, spread=5.0, **kw):
+    form = g.Formation.from_offsets(np.zeros(n), np.arange(n) * 30.0)
+    opts = dict(k=0.1, kc=(0.5, 0.2), v=(0.5, 1.0), vc=10.0)
+    opts.update(kw)
+    fld = g.make_field(name, surface=surface, graph=g.Graph.ring(n), formation=form, **opts)
+    xi0 = scatter_positions(surface, np.zeros((n, 2)), np.random.default_rng(seed), spread)
+    return fld, xi0
+
+
+def test_stiffness_estimate_exceeds_explicit_limit():
+    fld, xi0 = _team("dngvf")
+    t = fld.terms(xi0)
+    lam = np.linalg.eigvals(np.diag(t.scale * t.r) @ fld.graph.laplacian()).real.max()
+    rate = fld.kc.max() * lam
+    assert rate * 0.1 > 2.0  # explicit Euler at 10 Hz cannot be stable
+
+
+@pytest.mark.parametrize("name", ["gvf", "dgvf"])
+def test_hold_field_is_unstable_where_hold_velocity_is_not(name):
+    fld, xi0 = _team(name)
+    a = run(xi0, [Phase(0, fld)], 30.0, scheme=Scheme.HOLD_FIELD)
+    b = run(xi0, [Phase(0, fld)], 30.0, scheme=Scheme.HOLD_VELOCITY, substeps=2)
+    ec_b = b.averages(15, 30).ec
+    assert b.diverged_at is None and b.averages(15, 30).es < 1.0 and ec_b.max() < 2.0
+    # (a): the consensus overshoots every period; it diverges (decoupled: the feed-forward
+    # amplifies it) or settles into a limit cycle with errors two orders larger
+    if a.diverged_at is None:
+        assert a.averages(15, 30).ec[0] > 100 * ec_b[0]
+    tau1 = a.states[:, :, 3]
+    assert np.abs(np.diff(tau1[-20:], axis=0)).max() > 10 * np.abs(
+        np.diff(b.states[-20:, :, 3], axis=0)).max()
+
+
+def test_hold_field_is_fine_when_the_field_is_not_stiff():
+    # torus with ‖J‖ ≈ 10-13: consensus rate ≈ 0.5 · 4 · 10 / 13 ≈ 1.5/s, well inside 20/s
+    fld, xi0 = _team("dngvf", n=5, surface=g.Torus(10.0, 3.0), spread=2.0)
+    fld = g.make_field("dngvf", surface=g.Torus(10.0, 3.0), graph=g.Graph.ring(5),
+                       formation=g.Formation.from_offsets(np.zeros(5), np.arange(5) * 0.3),
+                       k=0.1, kc=(0.5, 0.2), v=(0.5, 1.0), vc=10.0)
+    a = run(xi0, [Phase(0, fld)], 60.0, scheme=Scheme.HOLD_FIELD)
+    b = run(xi0, [Phase(0, fld)], 60.0, scheme=Scheme.HOLD_VELOCITY, substeps=2)
+    assert a.diverged_at is None
+    np.testing.assert_allclose(a.averages(30, 60).ec, b.averages(30, 60).ec, atol=0.02)
+
+
+def test_held_velocity_bound_for_the_decoupled_fields():
+    # h v_c k (1 + ρ²)/‖J w‖ ≈ 0.1 ρ: the big torus (ρ ≈ 40) is beyond 2, the small one is not
+    out = {}
+    for radii in ((30.0, 10.0), (10.0, 3.0)):
+        surf = g.Torus(*radii)
+        fld = g.make_field("dgvf", surface=surf, graph=g.Graph.ring(5),
+                           formation=g.Formation.from_offsets(np.zeros(5), np.arange(5) * 1.2),
+                           k=0.1, kc=(0.5, 0.2), v=(0.0, 1.0), vc=10.0)
+        xi0 = scatter_positions(surf, np.zeros((5, 2)), np.random.default_rng(0), 5.0)
+        out[radii] = run(xi0, [Phase(0, fld)], 20.0, substeps=2).averages(10, 20).es
+    assert out[(30.0, 10.0)] > 50.0
+    assert out[(10.0, 3.0)] < 3.0
+
+
+def _appendix(name, n=8, **kw):
+    surf = pytest.importorskip("guidance.ptframe").appendix_a_surface()
+    form = g.Formation.from_offsets(np.zeros(n), np.arange(n) * 2000.0 / n)
+    fld = g.make_field(name, surface=surf, graph=g.Graph.ring(n), formation=form, k=0.1,
+                       kc=(0.5, 0.2), v=(0.5, 1.0), vc=10.0, **kw)
+    xi0 = scatter_positions(surf, np.zeros((n, 2)), np.random.default_rng(3), 20.0)
+    return fld, xi0
+
+
+@pytest.mark.parametrize("name", ["gvf", "dngvf"])
+def test_exponential_matches_fine_rk4_reference(name):
+    fld, xi0 = _appendix(name)
+    exp = run(xi0, [Phase(0, fld)], 25.0, substeps=2).averages(10, 25)
+    ref = run(xi0, [Phase(0, fld)], 25.0, integrator=TauIntegrator.RK4, substeps=40)
+    ref_av = ref.averages(10, 25)
+    assert ref.diverged_at is None
+    np.testing.assert_allclose(exp.es, ref_av.es, rtol=0.05)
+    np.testing.assert_allclose(exp.ec, ref_av.ec, rtol=0.05)
+
+
+def test_step_independence_of_the_exponential_scheme():
+    fld, xi0 = _appendix("ngvf", n=12)
+    two = run(xi0, [Phase(0, fld)], 40.0, substeps=2).averages(15, 40)
+    four = run(xi0, [Phase(0, fld)], 40.0, substeps=4).averages(15, 40)
+    np.testing.assert_allclose(two.es, four.es, rtol=0.05)
+    np.testing.assert_allclose(two.ec, four.ec, rtol=0.05)
+
+
+def test_phi_functions_agree_between_eigh_and_expm_paths():
+    fld, _ = _team("gvf", n=6)
+    cons = _Consensus(fld)
+    rng = np.random.default_rng(0)
+    d = rng.uniform(1, 80, 6)
+    rhs = rng.normal(size=(6, 2))
+    for h in (1e-7, 0.05, 0.1):
+        flow = cons.flow(d, h)
+        sym = (flow.phi(rhs), flow.phi(rhs, order=2))
+        cons.symmetric = False
+        flow = cons.flow(d, h)
+        gen = (flow.phi(rhs), flow.phi(rhs, order=2))
+        cons.symmetric = True
+        for s, e in zip(sym, gen, strict=True):
+            np.testing.assert_allclose(s, e, rtol=1e-9, atol=1e-12 * h)
+    # small h: h φ1 → h I, h φ2 → h/2 I
+    flow = cons.flow(d, 1e-9)
+    np.testing.assert_allclose(flow.phi(rhs), 1e-9 * rhs, rtol=1e-6)
+    np.testing.assert_allclose(flow.phi(rhs, order=2), 0.5e-9 * rhs, rtol=1e-6)
+
+
+def test_directed_graph_runs_through_the_general_path():
+    n = 4
+    fld = g.make_field("dngvf", surface=STIFF_PLANE, graph=g.Graph.ring(n, directed=True),
+                       formation=g.Formation.from_offsets(np.zeros(n), np.arange(n) * 30.0),
+                       k=0.1, kc=(0.5, 0.2), v=(0.5, 1.0), vc=10.0)
+    xi0 = scatter_positions(STIFF_PLANE, np.zeros((n, 2)), np.random.default_rng(1), 5.0)
+    res = run(xi0, [Phase(0, fld)], 6.0, substeps=1)
+    assert res.diverged_at is None
+    assert res.averages(3, 6).ec.max() < 0.05
+
+
+def test_determinism_and_seed_dependence():
+    a_fld, a0 = _team("ngvf", seed=5)
+    _, b0 = _team("ngvf", seed=5)
+    _, c0 = _team("ngvf", seed=6)
+    np.testing.assert_array_equal(a0, b0)
+    assert not np.array_equal(a0, c0)
+    ra = run(a0, [Phase(0, a_fld)], 5.0)
+    rb = run(b0, [Phase(0, a_fld)], 5.0)
+    np.testing.assert_array_equal(ra.states, rb.states)
+    np.testing.assert_array_equal(ra.ec, rb.ec)
+
+
+def test_phases_switch_v_and_formation_at_their_start():
+    n = 4
+    surf = g.Cylinder(1.0)
+    mk = lambda v, off: g.make_field(  # noqa: E731
+        "dngvf", surface=surf, graph=g.Graph.ring(n),
+        formation=g.Formation.from_offsets(np.zeros(n), off), k=1.0, kc=0.5, v=v, vc=1.0)
+    f1 = mk((1.0, 0.0), np.zeros(n))
+    f2 = mk((0.0, 1.0), np.arange(n) * 0.5)
+    xi0 = scatter_positions(surf, np.zeros((n, 2)), np.random.default_rng(0), 0.0)
+    res = run(xi0, [Phase(0, f1, "a"), Phase(10.0, f2, "b")], 20.0)
+    assert res.labels == ("a", "b")
+    assert np.all(res.phase[res.times < 10 - 1e-9] == 0)
+    assert np.all(res.phase[res.times >= 10 - 1e-9] == 1)
+    tau = res.states[:, :, 3:]
+    k10 = round(10 / 0.1)
+    # phase 1: τ2 advances (v4 = 1), τ1 stays; phase 2: τ1 decreases (v5 = 1)
+    assert np.all(tau[k10, :, 1] > 5.0) and np.allclose(tau[k10, :, 0], 0.0, atol=1e-9)
+    assert np.all(tau[-1, :, 0] < tau[k10, :, 0] - 5.0)
+    # the new Δ is reached in phase 2: e_c at the end is small, at the switch it is not
+    assert np.abs(res.ec[k10]).max() > 0.4 and np.abs(res.ec[-1]).max() < 1e-3
+
+
+def test_averages_are_the_trapezoidal_time_mean():
+    fld, xi0 = _team("gvf", n=3, surface=g.Torus(10.0, 3.0))
+    res = run(xi0, [Phase(0, fld)], 2.0)
+    es = np.linalg.norm(res.es, axis=2).mean(axis=1)
+    sel = (res.times >= 0.5 - 1e-9) & (res.times <= 1.5 + 1e-9)
+    t, y = res.times[sel], es[sel]
+    want = np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)) / (t[-1] - t[0])
+    assert res.averages(0.5, 1.5).es == pytest.approx(want, rel=1e-12)
+    np.testing.assert_allclose(res.mean_ec, np.abs(res.ec).mean(axis=1))
+    with pytest.raises(g.ParameterError, match="outside the run"):
+        res.averages(1.0, 3.0)
+    with pytest.raises(g.ParameterError, match="stop > start"):
+        res.averages(1.0, 1.0)
+
+
+def test_divergence_ends_the_run_and_averages_are_nan():
+    # raw (unnormalized) field with k_c = 100: explicit Euler at h = 0.1 multiplies e_c by ~ -39
+    n = 4
+    surf = g.Torus(10.0, 3.0)
+    fld = g.make_field("gvf", surface=surf, graph=g.Graph.ring(n),
+                       formation=g.Formation.from_offsets(np.zeros(n), np.arange(n) * 0.2),
+                       k=0.1, kc=100.0, v=(0.0, 1.0), vc=1.0, normalize=False)
+    xi0 = scatter_positions(surf, np.zeros((n, 2)), np.random.default_rng(0), 1.0)
+    res = run(xi0, [Phase(0, fld)], 10.0, scheme=Scheme.HOLD_FIELD)
+    assert isinstance(res, KinematicResult)
+    assert res.diverged_at is not None and res.diverged_at < 10.0
+    assert np.all(np.isfinite(res.states))
+    assert np.isnan(res.averages(0.0, 10.0).es)
+
+
+def test_result_is_frozen_and_run_validates_its_arguments():
+    fld, xi0 = _team("gvf", n=3)
+    res = run(xi0, [Phase(0, fld)], 1.0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        res.dt = 0.2  # type: ignore[misc]
+    with pytest.raises(g.ParameterError, match="multiple of dt"):
+        run(xi0, [Phase(0, fld)], 1.05)
+    with pytest.raises(g.ParameterError, match="first phase must start at 0"):
+        run(xi0, [Phase(1.0, fld)], 2.0)
+    with pytest.raises(g.ParameterError, match="not a multiple of dt"):
+        run(xi0, [Phase(0, fld), Phase(0.55, fld)], 2.0)
+    with pytest.raises(g.ParameterError, match="increase"):
+        run(xi0, [Phase(0, fld), Phase(0.5, fld), Phase(0.5, fld)], 2.0)
+    other, _ = _team("gvf", n=4)
+    with pytest.raises(g.ShapeError, match=r"phases\[1\]"):
+        run(xi0, [Phase(0, fld), Phase(0.5, other)], 2.0)
+    with pytest.raises(g.ParameterError, match="unknown scheme"):
+        run(xi0, [Phase(0, fld)], 1.0, scheme="zoh")  # type: ignore[arg-type]
+    with pytest.raises(g.ParameterError, match="substeps"):
+        run(xi0, [Phase(0, fld)], 1.0, substeps=0)
+    with pytest.raises(g.ShapeError):
+        run(xi0[:, :4], [Phase(0, fld)], 1.0)
+    assert Scheme.parse("hold-field") is Scheme.HOLD_FIELD
+    assert TauIntegrator.parse("rk4") is TauIntegrator.RK4
+
+
+# -- Sec. III.A: the circle, baseline χc° versus decoupled χc^d ---------------------------------
+
+
+def _circle(case, duration=3.0, **kw):
+    cfg = dataclasses.replace(load_bundled(f"circle-case{case}"), duration=duration,
+                              window=(0.0, duration))
+    return {k: run_mission(cfg, k, **kw).result for k in (FieldKind.GVF, FieldKind.DGVF)}
+
+
+def test_circle_case1_decoupled_keeps_ec_zero_and_rnc_one():
+    res = _circle(1)
+    base, dec = res[FieldKind.GVF], res[FieldKind.DGVF]
+    assert np.all(base.ec[0] == 0) and np.all(dec.ec[0] == 0)
+    assert np.abs(dec.ec).max() < 1e-12
+    assert np.abs(base.ec).max() > 1e-2  # the convergence term pulls τ apart
+    rnc = dec.r_nc[np.isfinite(dec.r_nc)]
+    np.testing.assert_allclose(rnc, 1.0, atol=1e-9)
+    assert np.nanmin(base.r_nc) < 0.5  # reinforcing turns antagonistic
+
+
+def test_circle_case2_decoupled_keeps_es_zero_up_to_the_hold_error():
+    coarse = _circle(2, dt=0.01)
+    fine = _circle(2, dt=0.002)
+    for res in (coarse, fine):
+        assert np.all(res[FieldKind.GVF].mean_es[0] == 0)
+        assert res[FieldKind.GVF].mean_es.max() > 0.3  # the baseline leaves the path
+    # the decoupled term's excursion is the O(dt) held-velocity chord error, not dynamics
+    c, f = coarse[FieldKind.DGVF].mean_es.max(), fine[FieldKind.DGVF].mean_es.max()
+    assert f < 0.05 * fine[FieldKind.GVF].mean_es.max()
+    assert 3.5 < c / f < 6.5
