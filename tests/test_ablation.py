@@ -1,0 +1,101 @@
+"""The Sec. IV.A ablation: the paper's robust claims on both formations, and `dngvf ablation`."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from missions import cli
+from missions.config import FieldKind
+from missions.experiments import load_bundled, mission_path, run_fields
+
+pytest.importorskip("guidance.ptframe")
+
+GVF, DGVF, NGVF, DNGVF = FieldKind.GVF, FieldKind.DGVF, FieldKind.NGVF, FieldKind.DNGVF
+
+
+def _assert_robust_claims(runs):
+    av = {k: r.averages for k, r in runs.items()}
+    for k, r in runs.items():
+        assert r.result.diverged_at is None, k
+    # DGVF and DNGVF follow the surface better than GVF and NGVF
+    for dec in (DGVF, DNGVF):
+        for coupled in (GVF, NGVF):
+            assert av[dec].es < av[coupled].es, (dec, coupled)
+    # DNGVF coordinates best of the four, in both virtual coordinates
+    for other in (GVF, DGVF, NGVF):
+        assert np.all(av[DNGVF].ec < av[other].ec), other
+    return av
+
+
+@pytest.mark.parametrize("name", ["ablation-taes", "ablation-uniform"])
+def test_reduced_ablation_claims(name):
+    # 51 robots on the Appendix A surface, the first 120 s (averages over [50, 120] s)
+    cfg = dataclasses.replace(load_bundled(name), duration=120.0, window=(50.0, 120.0))
+    _assert_robust_claims(run_fields(cfg, jobs=2, show_progress=False))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["ablation-taes", "ablation-uniform"])
+def test_full_ablation_claims(name):
+    cfg = load_bundled(name)
+    av = _assert_robust_claims(run_fields(cfg, jobs=2, show_progress=False))
+    if name == "ablation-taes":
+        # NGVF coordinates better than GVF on the TAES formation (by ~35 % in our runs); on the
+        # uniform formation the two are within a few per cent, so nothing is asserted there
+        assert np.all(av[NGVF].ec < av[GVF].ec)
+
+
+def _small_mission(tmp_path):
+    text = mission_path("ablation-uniform").read_text()
+    text = (text.replace("robots = 51", "robots = 9")
+            .replace("duration = 500.0", "duration = 10.0")
+            .replace("window = [150.0, 500.0]", "window = [5.0, 10.0]"))
+    path = tmp_path / "small.toml"
+    path.write_text(text)
+    return path
+
+
+def test_cli_ablation_json_layout_and_determinism(tmp_path, capsys):
+    path = _small_mission(tmp_path)
+    outs = []
+    for i in range(2):
+        out = tmp_path / f"a{i}.json"
+        assert cli.main(["ablation", "--mission", str(path), "--seed", "3", "--jobs", "1",
+                         "--json", str(out)]) == 0
+        outs.append(json.loads(out.read_text()))
+    doc = outs[0]
+    assert doc["window"] == [5.0, 10.0]
+    assert list(doc["methods"]) == ["gvf", "dgvf", "ngvf", "dngvf"]
+    for row in doc["methods"].values():
+        assert {"avg_es", "avg_ec1", "avg_ec2", "wall_s"} <= set(row)
+    for k in doc["methods"]:
+        for key in ("avg_es", "avg_ec1", "avg_ec2"):
+            assert outs[0]["methods"][k][key] == outs[1]["methods"][k][key]
+    captured = capsys.readouterr()
+    assert "avg‖e_s‖" in captured.out and "DNGVF" in captured.out
+    assert "%" in captured.err  # progress goes to stderr
+    # a different seed draws different initial positions, hence different numbers
+    out = tmp_path / "b.json"
+    assert cli.main(["ablation", "--mission", str(path), "--seed", "4", "--jobs", "1",
+                     "--json", str(out)]) == 0
+    other = json.loads(out.read_text())
+    assert other["methods"]["gvf"]["avg_es"] != doc["methods"]["gvf"]["avg_es"]
+
+
+def test_cli_ablation_plots(tmp_path):
+    path = _small_mission(tmp_path)
+    plots = tmp_path / "png"
+    assert cli.main(["ablation", "--mission", str(path), "--jobs", "1", "--plots", str(plots)]) == 0
+    names = sorted(p.name for p in plots.glob("*.png"))
+    assert "ablation-uniform-errors.png" in names
+    assert "ablation-uniform-dngvf-formation.png" in names
+    assert all((plots / n).stat().st_size > 1000 for n in names)
+
+
+def test_cli_ablation_rejects_bad_arguments(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["ablation", "--formation", "square"])
+    assert cli.main(["ablation", "--mission", str(_small_mission(tmp_path)), "--jobs", "0"]) == 1
+    assert "--jobs" in capsys.readouterr().err
