@@ -345,6 +345,14 @@ class Aircraft:
             accel_body_m_s2=(ax * FT, ay * FT, az * FT), on_ground=wow > 0.5,
         )
 
+    def attitude_rates(self) -> tuple[float, float, float, float, float, float, float]:
+        """``(roll, pitch, yaw, p, q, r, true airspeed m/s)`` without building a full state: the
+        cheap read for attitude loops that run every few physics steps."""
+        r = self._read
+        return (r[8].get_double_value(), r[9].get_double_value(), r[10].get_double_value(),
+                r[11].get_double_value(), r[12].get_double_value(), r[13].get_double_value(),
+                r[14].get_double_value() * FT)
+
     # ----------------------------------------------------------------- controls
     def set_controls(self, aileron: float, elevator: float, rudder: float,
                      lift_throttles: Sequence[float], pusher_throttle: float) -> None:

@@ -29,3 +29,19 @@ class ControlError(SimError, ValueError):
 
 class InitialConditionError(SimError, ValueError):
     """Initial conditions are non-finite or out of range."""
+
+
+class SetpointError(SimError, ValueError):
+    """An offboard setpoint is non-finite, out of range or malformed; it is refused, never used."""
+
+
+class VehicleParamError(SimError, ValueError):
+    """A vehicle (firmware) parameter is non-finite or out of range."""
+
+
+class WorldConfigError(SimError, ValueError):
+    """A world configuration is inconsistent or out of range."""
+
+
+class UnknownVehicleError(SimError, ValueError, IndexError):
+    """No vehicle with that index exists in the world."""

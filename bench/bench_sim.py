@@ -1,0 +1,68 @@
+"""Simulation speed on one core, in one run: raw JSBSim steps per second for 8 quadplanes (nothing
+but ``run()``), then the full 8-vehicle world (physics + firmware loops) as a real-time factor and as
+a share of the raw rate, in fixed-wing flight (loiter: TECS + navigation + FW attitude loops) and in
+multicopter hover (position + attitude loops + mixer).
+
+    PYTHONPATH=. python bench/bench_sim.py [--seconds 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from sim.aircraft import Aircraft, InitialConditions
+from sim.world import Placement, World, WorldConfig
+
+N = 8
+
+
+def raw(seconds: float) -> float:
+    fleet = [Aircraft(ic=InitialConditions(lat_deg=47.0 + 1e-3 * i, alt_agl_m=100.0, airspeed_m_s=15.0,
+                                           pitch_deg=3.4)) for i in range(N)]
+    for ac in fleet:  # cruise trim, so the same kind of flight is integrated as in the world
+        ac.set_controls(0.0, 0.011, 0.0, [0.0] * 4, 0.616)
+    runs = [ac._fdm.run for ac in fleet]  # the bare JSBSim method: nothing of ours in the loop
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for _ in range(250):
+            for run in runs:
+                run()
+        steps += 250 * N
+    return steps / (time.perf_counter() - t0)
+
+
+def world(seconds: float, fixed_wing: bool) -> tuple[float, float]:
+    """(vehicle steps per second, real-time factor) of an 8-vehicle world."""
+    if fixed_wing:
+        pl = tuple(Placement(east_m=200.0 * i, alt_agl_m=100.0, airspeed_m_s=15.0, pitch_deg=3.4)
+                   for i in range(N))
+    else:
+        pl = tuple(Placement(east_m=20.0 * i, alt_agl_m=50.0) for i in range(N))
+    w = World(WorldConfig(placements=pl))
+    w.run_for(2.0)  # past the start transient (rotor spin-up, loiter entry)
+    sim0, t0 = w.time_s, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        w.run_for(1.0)
+    wall = time.perf_counter() - t0
+    rtf = (w.time_s - sim0) / wall
+    return rtf * N / w.dt, rtf
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="wall time per measurement")
+    args = parser.parse_args()
+    cfg = WorldConfig()
+    dt = cfg.physics_dt
+    r = raw(args.seconds)
+    print(f"{N} quadplanes, physics dt = 1/{round(1 / dt)} s, attitude loops {cfg.attitude_hz:g} Hz, "
+          f"outer loops {cfg.position_hz:g} Hz, one core")
+    print(f"  raw JSBSim run():        {r:>8.0f} steps/s   {r * dt / N:6.1f}x real time")
+    for label, fw in (("world, fixed-wing loiter", True), ("world, multicopter hover", False)):
+        s, rtf = world(args.seconds, fw)
+        print(f"  {label}: {s:>8.0f} steps/s   {rtf:6.1f}x real time   {100 * s / r:4.0f}% of raw")
+
+
+if __name__ == "__main__":
+    main()
