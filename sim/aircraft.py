@@ -280,7 +280,10 @@ class Aircraft:
             raise InitialConditionError(f"ic must be InitialConditions, got {type(ic).__name__}")
         self._load()
         fdm = self._fdm
-        self.set_wind_ned(*self._wind_setting)
+        # run_ic() replaces the atmosphere's wind with the IC's: give the IC the wind (so the IC
+        # airspeed is relative to the moving air) and set it again after the last run_ic()
+        for axis, v in zip(("north", "east", "down"), self._wind_setting, strict=True):
+            fdm[f"ic/vw-{axis}-fps"] = v / FT
         if self._turbulence_setting is not None:
             model, wind6, severity, seed = self._turbulence_setting
             self.set_turbulence(model, wind_at_6m_m_s=wind6, severity=severity, seed=seed)
@@ -307,6 +310,7 @@ class Aircraft:
             fdm["ic/phi-deg"] = 0.0
             fdm["ic/psi-true-deg"] = ic.heading_deg
         self._run_ic()
+        self.set_wind_ned(*self._wind_setting)
 
     def _run_ic(self) -> None:
         if not self._fdm.run_ic():
