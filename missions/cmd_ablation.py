@@ -117,6 +117,8 @@ def write_plots(outdir: Path, cfg: MissionConfig, runs: dict[FieldKind, MethodRu
             title=f"{cfg.name}: {kind.value.upper()} (Fig. 12)"))
     out.append(plots.formation_virtual(runs, outdir / f"{cfg.name}-virtual.png", last,
                                        title=f"{cfg.name}: formation in (τr, τf)"))
+    out.append(plots.reference_points(runs, outdir / f"{cfg.name}-reference-points.png",
+                                      title=f"{cfg.name}: reference points τ* (Fig. 14)"))
     for p in out:
         print(f"wrote {p}", file=sys.stderr)
     return out

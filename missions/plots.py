@@ -171,3 +171,33 @@ def formation_virtual(runs: Mapping[FieldKind, MethodRun], path: Path, instant: 
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def reference_points(runs: Mapping[FieldKind, MethodRun], path: Path, title: str = "") -> Path:
+    """Each robot's reference virtual coordinates ``τ* = τ - Δ*`` minus the team mean, versus
+    time (Fig. 14): they collapse onto 0 exactly when the formation is reached (Lemma 2)."""
+    first = next(iter(runs.values())).result
+    d = first.es.shape[2]
+    m = first.ec.shape[2]
+    fig, axes = plt.subplots(m, len(runs), figsize=(3.6 * len(runs), 2.4 * m), squeeze=False,
+                             sharex=True)
+    for col, (kind, run) in enumerate(runs.items()):
+        res = run.result
+        star = res.xi_star[:, :, d:]
+        rel = star - star.mean(axis=1, keepdims=True)
+        for k in range(m):
+            ax = axes[k, col]
+            ax.plot(res.times, rel[:, :, k], lw=0.5, color=_COLORS[kind])
+            ax.set_ylim(np.percentile(rel[:, :, k], [0.5, 99.5]) * 1.2 + np.array([-1e-3, 1e-3]))
+            ax.grid(True, alpha=0.3)
+            if k == 0:
+                ax.set_title(_label(kind), fontsize=9)
+            if col == 0:
+                ax.set_ylabel(f"τ{k + 1}* - mean")
+        axes[-1, col].set_xlabel("t [s]")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
