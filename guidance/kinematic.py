@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
@@ -137,7 +137,7 @@ class KinematicResult:
     evaluations: int
     wall_s: float
     diverged_at: float | None = None
-    labels: tuple[str, ...] = field(default=())
+    labels: tuple[str, ...] = ()
 
     @property
     def mean_es(self) -> np.ndarray:
@@ -204,9 +204,9 @@ class _Consensus:
     ``S = D^½ L D^½``; otherwise a dense matrix exponential of the augmented system is used.
     """
 
-    def __init__(self, field: GuidingField) -> None:
-        self.lap = field.graph.laplacian()
-        self.kc = field.kc
+    def __init__(self, fld: GuidingField) -> None:
+        self.lap = fld.graph.laplacian()
+        self.kc = fld.kc
         self.symmetric = bool(np.allclose(self.lap, self.lap.T))
 
     def apply(self, d: np.ndarray, vec: np.ndarray) -> np.ndarray:
@@ -314,13 +314,14 @@ def run(
     dt: float = 0.1,
     scheme: Scheme = Scheme.HOLD_VELOCITY,
     integrator: TauIntegrator = TauIntegrator.EXPONENTIAL,
-    substeps: int = 1,
+    substeps: int = 2,
     progress: Callable[[float], None] | None = None,
 ) -> KinematicResult:
     """Integrate the team from ``xi0`` (n, d + m) for ``duration`` s at guidance period ``dt``.
 
     ``phases`` start at 0 and increase; each start must be a multiple of ``dt``. ``substeps``
-    splits each guidance period for the τ integration (``HOLD_VELOCITY`` only). ``progress`` is
+    splits each guidance period for the τ integration (``HOLD_VELOCITY`` only; 2 is the smallest
+    count at which ETD2RK's metrics are step-independent to < 5 %, see ``docs/kinematic.md``). ``progress`` is
     called with the completed fraction about a hundred times. Divergence (non-finite or
     ``|ξ| > 1e9``) ends the run early with ``diverged_at`` set; it is not an exception.
     """

@@ -311,7 +311,7 @@ def parse_mission(data: dict[str, Any], path: Path | str = "<mission>") -> Missi
     dt = guidance.number("dt", 0.1, positive=True)
     scheme = guidance.enum("scheme", Scheme, Scheme.HOLD_VELOCITY)
     integrator = guidance.enum("integrator", TauIntegrator, TauIntegrator.EXPONENTIAL)
-    substeps = guidance.integer("substeps", 1, minimum=1)
+    substeps = guidance.integer("substeps", 2, minimum=1)
     guidance.done()
     if abs(round(duration / dt) * dt - duration) > 1e-9 * duration:
         raise mission.error("duration", f"{duration} is not a multiple of guidance.dt = {dt}")

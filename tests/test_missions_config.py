@@ -94,7 +94,7 @@ def test_glyph_offsets_layout():
 def test_minimal_mission_defaults(tmp_path):
     cfg = load_mission(_write(tmp_path, MINIMAL))
     assert cfg.scheme is Scheme.HOLD_VELOCITY and cfg.integrator is TauIntegrator.EXPONENTIAL
-    assert cfg.dt == 0.1 and cfg.substeps == 1 and cfg.gains.singular_threshold == 0.1
+    assert cfg.dt == 0.1 and cfg.substeps == 2 and cfg.gains.singular_threshold == 0.1
     assert cfg.fields == (FieldKind.GVF, FieldKind.DNGVF)
     xi0 = initial_state(cfg)
     np.testing.assert_array_equal(xi0, initial_state(cfg))  # seeded
