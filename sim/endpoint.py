@@ -1,0 +1,886 @@
+"""One MAVLink 2 UDP endpoint per simulated vehicle, with PX4 SITL's conventions.
+
+A :class:`VehicleEndpoint` makes vehicle ``i`` of a :class:`~sim.world.World` look like PX4 SITL
+instance ``i`` on its offboard/API link: system id ``i + 1``, component 1, sending from a local port
+(PX4: 14580 + i) to ``127.0.0.1:(port + i)`` and answering whoever last sent it a valid packet.
+
+It never blocks and never steps the world: the server (:mod:`sim.server`) steps the world and, between
+steps, calls :meth:`VehicleEndpoint.poll` (read and act on every waiting datagram) and
+:meth:`VehicleEndpoint.tick` (send the telemetry streams that are due, at rates in simulated time).
+
+What a client sees (PX4's encodings): HEARTBEAT (autopilot PX4, type standard VTOL, custom_mode =
+main << 16 | sub << 24), SYS_STATUS with the pre-arm-check bit, ATTITUDE, ATTITUDE_QUATERNION,
+LOCAL_POSITION_NED (about this vehicle's own home, as each PX4 instance has its own local origin),
+GLOBAL_POSITION_INT, HOME_POSITION, EXTENDED_SYS_STATE, VFR_HUD, ALTITUDE, GPS_RAW_INT, TIMESYNC,
+ATTITUDE_TARGET (the setpoint held), AUTOPILOT_VERSION on request, PING replies, COMMAND_ACK to every
+command addressed to it, the parameter protocol for the PX4-named parameters the stack uses, and
+optional MAVLink 2 signing. Garbage never raises: it is dropped and counted in :class:`EndpointStats`.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import struct
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields, replace
+from enum import Enum
+from types import MappingProxyType
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot import VtolState
+from sim.errors import SimError
+from sim.vehicle import FailsafeAction, Mode, Result, VehicleState
+from sim.world import World
+
+__all__ = [
+    "EndpointConfig",
+    "EndpointConfigError",
+    "EndpointStats",
+    "ParamSpec",
+    "Px4Mode",
+    "StreamRates",
+    "VehicleEndpoint",
+    "px4_mode_of",
+    "sim_mode_of",
+]
+
+MAV_TYPE_VTOL_STANDARD = 22  # what PX4 reports for a standard VTOL (MAV_TYPE_VTOL_FIXEDROTOR)
+FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: force
+_SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 µs since 2015-01-01
+# present, enabled and healthy; the pre-arm-check bit tells clients the vehicle is armable
+_SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+            | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+            | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+_MAX_DATAGRAMS_PER_POLL = 512  # bounds one poll's work under a flood
+
+
+class EndpointConfigError(SimError, ValueError):
+    """An endpoint configuration is out of range."""
+
+
+class Px4Mode(Enum):
+    """PX4 flight modes as (main mode, sub mode); HEARTBEAT.custom_mode = main << 16 | sub << 24."""
+
+    MANUAL = (1, 0)
+    ALTCTL = (2, 0)
+    POSCTL = (3, 0)
+    AUTO_READY = (4, 1)
+    AUTO_TAKEOFF = (4, 2)
+    AUTO_LOITER = (4, 3)
+    AUTO_MISSION = (4, 4)
+    AUTO_RTL = (4, 5)
+    AUTO_LAND = (4, 6)
+    AUTO_VTOL_TAKEOFF = (4, 10)
+    ACRO = (5, 0)
+    OFFBOARD = (6, 0)
+    STABILIZED = (7, 0)
+
+    @property
+    def custom_mode(self) -> int:
+        main, sub = self.value
+        return (main << 16) | (sub << 24)
+
+    @classmethod
+    def from_custom_mode(cls, custom_mode: int) -> Px4Mode | None:
+        """Decode HEARTBEAT.custom_mode; None for an encoding PX4 does not use."""
+        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+        return cls.from_main_sub(main, sub)
+
+    @classmethod
+    def from_main_sub(cls, main: int, sub: int) -> Px4Mode | None:
+        if main != 4:
+            sub = 0  # only AUTO has sub modes
+        return _PX4_BY_VALUE.get((main, sub))
+
+
+_PX4_BY_VALUE = {m.value: m for m in Px4Mode}
+_SIM_TO_PX4 = {Mode.DISARMED: Px4Mode.AUTO_LOITER, Mode.HOLD: Px4Mode.AUTO_LOITER,
+               Mode.TAKEOFF: Px4Mode.AUTO_TAKEOFF, Mode.OFFBOARD: Px4Mode.OFFBOARD,
+               Mode.TRANSITION: Px4Mode.AUTO_LOITER,  # PX4 transitions commanded in hold stay in hold
+               Mode.RTL: Px4Mode.AUTO_RTL, Mode.LAND: Px4Mode.AUTO_LAND}
+_PX4_TO_SIM = {Px4Mode.AUTO_LOITER: Mode.HOLD, Px4Mode.AUTO_TAKEOFF: Mode.TAKEOFF,
+               Px4Mode.AUTO_VTOL_TAKEOFF: Mode.TAKEOFF, Px4Mode.OFFBOARD: Mode.OFFBOARD,
+               Px4Mode.AUTO_RTL: Mode.RTL, Px4Mode.AUTO_LAND: Mode.LAND}
+
+
+def px4_mode_of(mode: Mode, *, vtol_takeoff: bool = False) -> Px4Mode:
+    """The PX4 mode a simulated vehicle in ``mode`` reports (DISARMED reports AUTO.LOITER, as PX4 at boot)."""
+    if mode is Mode.TAKEOFF and vtol_takeoff:
+        return Px4Mode.AUTO_VTOL_TAKEOFF
+    return _SIM_TO_PX4[mode]
+
+
+def sim_mode_of(px4: Px4Mode | None, armed: bool = True) -> Mode | None:
+    """The simulated-vehicle mode that a PX4 mode corresponds to (None: no counterpart, e.g. POSCTL)."""
+    if not armed:
+        return Mode.DISARMED
+    return _PX4_TO_SIM.get(px4) if px4 is not None else None
+
+
+@dataclass(frozen=True)
+class StreamRates:
+    """Telemetry rates (Hz, simulated time; 0 = off), defaults near PX4 SITL's API link."""
+
+    heartbeat: float = 1.0
+    sys_status: float = 5.0
+    attitude: float = 100.0
+    attitude_quaternion: float = 50.0
+    local_position_ned: float = 30.0
+    global_position_int: float = 50.0
+    home_position: float = 0.5
+    extended_sys_state: float = 5.0
+    vfr_hud: float = 10.0
+    altitude: float = 10.0
+    gps_raw_int: float = 8.0
+    timesync: float = 10.0
+    attitude_target: float = 10.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            bad = isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
+            if bad or not 0 <= v <= 1000:
+                raise EndpointConfigError(f"StreamRates.{f.name} must be a number in [0, 1000] Hz, got {v!r}")
+
+    def scaled(self, factor: float) -> StreamRates:
+        """Every rate times ``factor`` (capped at 1000 Hz); the heartbeat stays at least 1 Hz."""
+        kw = {f.name: min(1000.0, getattr(self, f.name) * factor) for f in fields(self)}
+        kw["heartbeat"] = max(kw["heartbeat"], min(1.0, self.heartbeat))
+        return StreamRates(**kw)
+
+
+# stream name -> MAVLink message id (for SET_MESSAGE_INTERVAL / REQUEST_MESSAGE)
+_STREAM_IDS = {
+    "heartbeat": mavlink.MAVLINK_MSG_ID_HEARTBEAT,
+    "sys_status": mavlink.MAVLINK_MSG_ID_SYS_STATUS,
+    "attitude": mavlink.MAVLINK_MSG_ID_ATTITUDE,
+    "attitude_quaternion": mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    "local_position_ned": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    "global_position_int": mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    "home_position": mavlink.MAVLINK_MSG_ID_HOME_POSITION,
+    "extended_sys_state": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+    "vfr_hud": mavlink.MAVLINK_MSG_ID_VFR_HUD,
+    "altitude": mavlink.MAVLINK_MSG_ID_ALTITUDE,
+    "gps_raw_int": mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+    "timesync": mavlink.MAVLINK_MSG_ID_TIMESYNC,
+    "attitude_target": mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+}
+_STREAM_BY_ID = {v: k for k, v in _STREAM_IDS.items()}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One PX4-named parameter: where it lives, its MAVLink type and its allowed range."""
+
+    name: str
+    attr: str | None  # VehicleParams field it writes (None: the endpoint's own, e.g. MIS_TAKEOFF_ALT)
+    default: float
+    lo: float
+    hi: float
+    is_int: bool = False
+    writable: bool = True
+
+
+def _param_table() -> tuple[ParamSpec, ...]:
+    return (
+        ParamSpec("MIS_TAKEOFF_ALT", "mis_takeoff_alt", 80.0, 0.1, 1000.0),
+        ParamSpec("COM_OF_LOSS_T", "com_of_loss_t", 1.0, 0.05, 60.0),
+        ParamSpec("COM_OBL_RC_ACT", "com_obl_rc_act", 3, 3, 5, is_int=True),
+        ParamSpec("COM_DISARM_LAND", "com_disarm_land", 2.0, 0.1, 20.0),
+        ParamSpec("NAV_LOITER_RAD", "nav_loiter_rad", 80.0, 25.0, 1000.0),
+        ParamSpec("RTL_RETURN_ALT", "rtl_return_alt", 60.0, 0.5, 1000.0),
+        ParamSpec("MPC_LAND_SPEED", "mpc_land_speed", 0.7, 0.2, 3.0),
+        ParamSpec("FW_AIRSPD_TRIM", None, 15.0, 0, 100, writable=False),
+        ParamSpec("FW_AIRSPD_MIN", None, 12.5, 0, 100, writable=False),
+        ParamSpec("FW_AIRSPD_MAX", None, 22.0, 0, 100, writable=False),
+        ParamSpec("FW_R_LIM", None, 40.0, 0, 90, writable=False),
+        ParamSpec("VT_ARSP_TRANS", None, 12.5, 0, 100, writable=False),
+        ParamSpec("MAV_SYS_ID", None, 1, 1, 255, is_int=True, writable=False),
+    )
+
+
+# COM_OBL_RC_ACT as PX4 numbers it (0 position, 1 altitude, 2 manual, 3 RTL, 4 land, 5 hold): the
+# simulated firmware has the last three
+_OBL_TO_PX4 = {"RTL": 3, "LAND": 4, "HOLD": 5}
+
+
+@dataclass
+class EndpointStats:
+    """Counters of one endpoint (what came in, what was dropped and why, what went out)."""
+
+    datagrams: int = 0
+    messages: int = 0
+    bad_frames: int = 0  # bad prefix/CRC/length, truncated or unparsable
+    rejected_signature: int = 0  # unsigned or wrongly signed, with a key configured
+    unknown_messages: int = 0  # message ids outside the dialect
+    other_system: int = 0  # addressed to another system or component
+    ignored: int = 0  # valid messages the endpoint has no use for
+    bad_setpoints: int = 0  # NaN, non-unit quaternion, unsupported frame or mask
+    commands: int = 0
+    commands_unsupported: int = 0
+    commands_denied: int = 0
+    setpoints: int = 0
+    sent: int = 0
+    send_errors: int = 0
+    handler_errors: int = 0  # anything unexpected while acting on a message (never raised)
+
+    def snapshot(self) -> dict[str, int]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class EndpointConfig:
+    """Where an endpoint listens and sends, what it streams, and its signing key (32 bytes or None)."""
+
+    system_id: int = 1
+    component_id: int = 1
+    bind_host: str = "127.0.0.1"
+    local_port: int = 14580
+    remote_host: str = "127.0.0.1"
+    remote_port: int = 14540
+    rates: StreamRates = field(default_factory=StreamRates)
+    signing_key: bytes | None = None
+    link_id: int = 0
+
+    def __post_init__(self) -> None:
+        for n in ("system_id", "component_id"):
+            v = getattr(self, n)
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 255:
+                raise EndpointConfigError(f"EndpointConfig.{n} must be an int in [1, 255], got {v!r}")
+        for n in ("local_port", "remote_port"):
+            v = getattr(self, n)
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 65535:
+                raise EndpointConfigError(f"EndpointConfig.{n} must be a port in [0, 65535], got {v!r}")
+        if not isinstance(self.rates, StreamRates):
+            raise EndpointConfigError("EndpointConfig.rates must be StreamRates")
+        k = self.signing_key
+        if k is not None and (not isinstance(k, bytes) or len(k) != 32):
+            raise EndpointConfigError("EndpointConfig.signing_key must be 32 bytes or None")
+
+    @classmethod
+    def px4_instance(cls, i: int, *, port: int = 14540, local_base: int = 14580,
+                     **kw: object) -> EndpointConfig:
+        """PX4 SITL instance ``i``: system id i + 1, from local_base + i to port + i."""
+        return cls(system_id=i + 1, local_port=local_base + i, remote_port=port + i, **kw)  # type: ignore[arg-type]
+
+
+def _finite(*xs: float) -> bool:
+    return all(isinstance(x, int | float) and math.isfinite(x) for x in xs)
+
+
+def _as_float_bits(value: float, is_int: bool) -> float:
+    # PX4 sends integer parameters bytewise in the float field (PARAM_ENCODE_BYTEWISE)
+    if is_int:
+        return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+    return float(value)
+
+
+def _from_float_bits(value: float, is_int: bool) -> float:
+    if is_int:
+        return float(struct.unpack("<i", struct.pack("<f", value))[0])
+    return float(value)
+
+
+class VehicleEndpoint:
+    """Vehicle ``index`` of ``world`` behind one UDP socket (see the module docstring)."""
+
+    def __init__(self, world: World, index: int, config: EndpointConfig | None = None, *,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        if not isinstance(world, World):
+            raise TypeError(f"world must be a sim.world.World, got {type(world).__name__}")
+        world.vehicle(index)  # raises UnknownVehicleError for a bad index
+        self.config = cfg = config if config is not None else EndpointConfig.px4_instance(index)
+        if not isinstance(cfg, EndpointConfig):
+            raise TypeError(f"config must be EndpointConfig, got {type(cfg).__name__}")
+        self._world, self._i = world, index
+        self._clock = clock
+        self.stats = EndpointStats()
+        self._mav = mavlink.MAVLink(None, srcSystem=cfg.system_id, srcComponent=cfg.component_id)
+        self._mav.robust_parsing = True
+        if cfg.signing_key is not None:
+            s = self._mav.signing
+            s.secret_key = cfg.signing_key
+            s.sign_outgoing = True
+            s.link_id = cfg.link_id
+            s.allow_unsigned_callback = lambda _mav, _msgid: False
+            s.timestamp = int((time.time() - _SIGNING_EPOCH) * 100_000)
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self._sock.setblocking(False)
+            self._sock.bind((cfg.bind_host, cfg.local_port))
+        except OSError:
+            self._sock.close()
+            raise
+        self._remote: tuple[str, int] = (cfg.remote_host, cfg.remote_port)
+        self._peer: tuple[int, int] = (0, 0)  # (sysid, compid) of whoever last talked to us
+        self._intervals = {n: (1.0 / hz if hz > 0 else math.inf) for n, hz in
+                           ((f.name, getattr(cfg.rates, f.name)) for f in fields(cfg.rates))}
+        self._next = {n: 0.0 for n in self._intervals}
+        self._next_any = 0.0
+        self._oneshots: list[str] = []
+        self._params = {p.name: p for p in _param_table()}
+        self._param_names = tuple(self._params)
+        self._own_params = {"MIS_TAKEOFF_ALT": self._vehicle_params().mis_takeoff_alt}
+        self._vtol_takeoff = False  # NAV_VTOL_TAKEOFF: transition once the climb is done
+        self._last_att: tuple[tuple[float, float, float, float], float, int] | None = None
+        self._home_alt_msl: float | None = None
+        self._closed = False
+
+    # ----------------------------------------------------------------- plumbing
+    @property
+    def index(self) -> int:
+        return self._i
+
+    @property
+    def system_id(self) -> int:
+        return self.config.system_id
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """The bound (host, port)."""
+        return self._sock.getsockname()
+
+    @property
+    def remote(self) -> tuple[str, int]:
+        """Where telemetry goes: the configured address until someone talks to us, then the last sender."""
+        return self._remote
+
+    def fileno(self) -> int:
+        return self._sock.fileno()
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._sock.close()
+
+    def __enter__(self) -> VehicleEndpoint:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return (f"VehicleEndpoint(index={self._i}, sysid={self.system_id}, address={self.address}, "
+                f"remote={self._remote})")
+
+    def _vehicle_params(self):  # type: ignore[no-untyped-def]
+        return self._world.vehicle(self._i).params
+
+    def _now_s(self) -> float:
+        return self._world.time_s
+
+    def _send(self, msg: mavlink.MAVLink_message) -> None:
+        try:
+            buf = msg.pack(self._mav)
+            self._mav.seq = (self._mav.seq + 1) % 256
+            self._sock.sendto(buf, self._remote)
+            self.stats.sent += 1
+        except (OSError, struct.error, mavlink.MAVError, ValueError, TypeError):
+            self.stats.send_errors += 1  # e.g. nobody listening (ECONNREFUSED on loopback)
+
+    # ----------------------------------------------------------------- receive
+    def poll(self, max_datagrams: int = _MAX_DATAGRAMS_PER_POLL) -> int:
+        """Read and act on waiting datagrams (at most ``max_datagrams``); returns how many were read."""
+        n = 0
+        while n < max_datagrams:
+            try:
+                data, addr = self._sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                # ICMP port-unreachable from an earlier send surfaces here on Linux: not ours to fail on
+                self.stats.send_errors += 1
+                continue
+            n += 1
+            self.handle_datagram(data, addr)
+        return n
+
+    def handle_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
+        """Parse one datagram (frames never span datagrams) and act on every valid message in it."""
+        st = self.stats
+        st.datagrams += 1
+        mav = self._mav
+        mav.buf = bytearray()  # a truncated frame must not swallow the next datagram
+        mav.buf_index = 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        mav.have_prefix_error = False
+        try:
+            msgs = mav.parse_buffer(data) or []
+        except Exception:  # the parser is third-party: nothing it raises may stop the endpoint
+            st.bad_frames += 1
+            return
+        if mav.buf_len() > 0:
+            st.bad_frames += 1  # a truncated frame left over
+        for msg in msgs:
+            self._dispatch(msg, addr)
+
+    def _dispatch(self, msg: mavlink.MAVLink_message, addr: tuple[str, int]) -> None:
+        st = self.stats
+        if isinstance(msg, mavlink.MAVLink_bad_data):
+            reason = str(getattr(msg, "reason", ""))
+            if "signature" in reason.lower():
+                st.rejected_signature += 1
+            else:
+                st.bad_frames += 1
+            return
+        if isinstance(msg, mavlink.MAVLink_unknown):
+            st.unknown_messages += 1
+            return
+        st.messages += 1
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if src[0] == self.config.system_id and src[1] == self.config.component_id:
+            st.other_system += 1  # our own echo
+            return
+        tsys = getattr(msg, "target_system", 0)
+        tcomp = getattr(msg, "target_component", 0)
+        if tsys not in (0, self.config.system_id) or tcomp not in (0, self.config.component_id):
+            st.other_system += 1
+            return
+        # answer whoever last talked to us (PX4 SITL's behaviour)
+        self._remote = (addr[0], addr[1])
+        self._peer = src
+        handler = self._handlers.get(msg.get_type())
+        if handler is None:
+            st.ignored += 1
+            return
+        try:
+            handler(self, msg)
+        except Exception:  # a handler bug must never take the vehicle down; counted, not raised
+            st.handler_errors += 1
+
+    # ----------------------------------------------------------------- commands
+    def _on_command_long(self, m: mavlink.MAVLink_command_long_message) -> None:
+        self._command(m.command, (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7))
+
+    def _on_command_int(self, m: mavlink.MAVLink_command_int_message) -> None:
+        self._command(m.command, (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z))
+
+    def _command(self, cmd: int, p: tuple[float, ...]) -> None:
+        st = self.stats
+        st.commands += 1
+        fn = self._commands.get(cmd)
+        if fn is None:
+            result = Result.UNSUPPORTED
+        else:
+            result = fn(self, p)
+        if result is Result.UNSUPPORTED:
+            st.commands_unsupported += 1
+        elif result is not Result.ACCEPTED:
+            st.commands_denied += 1
+        self._send(self._mav.command_ack_encode(cmd, result.value, 0, 0, self._peer[0], self._peer[1]))
+        self._flush_oneshots()
+
+    def _cmd_arm(self, p: tuple[float, ...]) -> Result:
+        w, i = self._world, self._i
+        if not _finite(p[0]):
+            return Result.DENIED
+        if p[0] == 1.0:
+            res = w.arm(i).result
+            if res is Result.ACCEPTED:
+                self._home_alt_msl = None  # home is set again at arming (PX4)
+            return res
+        if p[0] == 0.0:
+            return w.disarm(i, force=_finite(p[1]) and int(p[1]) == FORCE_MAGIC).result
+        return Result.DENIED
+
+    def _takeoff_rel_alt(self, amsl: float) -> float | None:
+        """Takeoff altitude above home: param7 is AMSL (PX4); NaN means MIS_TAKEOFF_ALT."""
+        if isinstance(amsl, float) and math.isnan(amsl):
+            return self._own_params["MIS_TAKEOFF_ALT"]
+        if not _finite(amsl):
+            return None
+        return float(amsl) - self._home_alt()
+
+    def _cmd_takeoff(self, p: tuple[float, ...], vtol: bool = False) -> Result:
+        rel = self._takeoff_rel_alt(p[6])
+        if rel is None or rel <= 0.0:
+            return Result.DENIED
+        res = self._world.takeoff(self._i, rel).result
+        if res is Result.ACCEPTED:
+            self._vtol_takeoff = vtol
+        return res
+
+    def _cmd_vtol_takeoff(self, p: tuple[float, ...]) -> Result:
+        return self._cmd_takeoff(p, vtol=True)
+
+    def _cmd_transition(self, p: tuple[float, ...]) -> Result:
+        state = p[0]
+        if not _finite(state):
+            return Result.DENIED
+        if int(state) == mavlink.MAV_VTOL_STATE_FW:
+            return self._world.transition(self._i, True).result
+        if int(state) == mavlink.MAV_VTOL_STATE_MC:
+            return self._world.transition(self._i, False).result
+        return Result.DENIED
+
+    def _cmd_set_mode(self, p: tuple[float, ...]) -> Result:
+        if not _finite(p[0], p[1], p[2]):
+            return Result.DENIED
+        if not int(p[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return Result.DENIED  # PX4 modes are custom modes
+        px4 = Px4Mode.from_main_sub(int(p[1]), int(p[2]))
+        if px4 is Px4Mode.AUTO_TAKEOFF or px4 is Px4Mode.AUTO_VTOL_TAKEOFF:
+            return self._cmd_takeoff((0, 0, 0, 0, 0, 0, math.nan), vtol=px4 is Px4Mode.AUTO_VTOL_TAKEOFF)
+        mode = _PX4_TO_SIM.get(px4) if px4 is not None else None
+        if mode is None:
+            return Result.DENIED  # MANUAL, POSCTL, MISSION …: not simulated
+        return self._world.set_mode(self._i, mode).result
+
+    def _cmd_rtl(self, p: tuple[float, ...]) -> Result:
+        return self._world.set_mode(self._i, Mode.RTL).result
+
+    def _cmd_land(self, p: tuple[float, ...]) -> Result:
+        return self._world.set_mode(self._i, Mode.LAND).result
+
+    def _cmd_message_interval(self, p: tuple[float, ...]) -> Result:
+        if not _finite(p[0], p[1]):
+            return Result.DENIED
+        name = _STREAM_BY_ID.get(int(p[0]))
+        if name is None:
+            return Result.DENIED
+        us = p[1]
+        if us == -1:
+            self._intervals[name] = math.inf
+        elif us == 0:
+            hz = getattr(self.config.rates, name)
+            self._intervals[name] = 1.0 / hz if hz > 0 else math.inf
+        elif us > 0:
+            self._intervals[name] = max(us * 1e-6, 1e-3)
+        else:
+            return Result.DENIED
+        self._next[name] = self._now_s()
+        self._next_any = min(self._next_any, self._next[name])
+        return Result.ACCEPTED
+
+    def _cmd_request_message(self, p: tuple[float, ...]) -> Result:
+        if not _finite(p[0]):
+            return Result.DENIED
+        mid = int(p[0])
+        if mid == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            self._oneshots.append("autopilot_version")
+        elif mid in _STREAM_BY_ID:
+            self._oneshots.append(_STREAM_BY_ID[mid])
+        else:
+            return Result.DENIED
+        return Result.ACCEPTED
+
+    def _cmd_capabilities(self, p: tuple[float, ...]) -> Result:
+        self._oneshots.append("autopilot_version")
+        return Result.ACCEPTED
+
+    def _cmd_home(self, p: tuple[float, ...]) -> Result:
+        self._oneshots.append("home_position")
+        return Result.ACCEPTED
+
+    def _flush_oneshots(self) -> None:
+        if not self._oneshots:
+            return
+        todo, self._oneshots = self._oneshots, []
+        s = self._world.state(self._i)
+        for name in todo:
+            self._send_stream(name, s)
+
+    # ----------------------------------------------------------------- setpoints
+    def _on_set_attitude_target(self, m: mavlink.MAVLink_set_attitude_target_message) -> None:
+        st = self.stats
+        if m.type_mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+            st.bad_setpoints += 1  # body-rate-only setpoints are not simulated
+            return
+        q = tuple(float(x) for x in m.q)
+        thrust = float(m.thrust)
+        if m.type_mask & mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
+            thrust = self._last_att[1] if self._last_att is not None else 0.0
+        if not _finite(*q, thrust):
+            st.bad_setpoints += 1
+            return
+        try:
+            self._world.set_attitude_target(self._i, q, thrust)  # type: ignore[arg-type]
+        except ValueError:
+            st.bad_setpoints += 1  # refused by the vehicle (non-unit quaternion, thrust out of [0, 1])
+            return
+        st.setpoints += 1
+        self._last_att = (q, thrust, int(m.type_mask))  # type: ignore[assignment]
+
+    def _on_set_position_target(self, m: mavlink.MAVLink_set_position_target_local_ned_message) -> None:
+        st = self.stats
+        if m.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED:
+            st.bad_setpoints += 1
+            return
+        mask = m.type_mask
+        pos = None if mask & 0b111 == 0b111 else (m.x, m.y, m.z)
+        vel = None if mask & 0b111000 == 0b111000 else (m.vx, m.vy, m.vz)
+        yaw = None if mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE else m.yaw
+        if pos is None and vel is None:
+            st.bad_setpoints += 1
+            return
+        if pos is not None:
+            if not _finite(*pos):
+                st.bad_setpoints += 1
+                return
+            h = self._world.vehicle(self._i).home_ned  # PX4's local frame is about this vehicle's home
+            pos = (pos[0] + h[0], pos[1] + h[1], pos[2] + h[2])
+        try:
+            self._world.set_position_target(self._i, pos, vel, yaw)
+        except ValueError:
+            st.bad_setpoints += 1
+            return
+        st.setpoints += 1
+
+    # ----------------------------------------------------------------- parameters
+    def _param_value(self, name: str) -> float:
+        spec = self._params[name]
+        if name == "MIS_TAKEOFF_ALT":
+            return self._own_params[name]
+        if name == "MAV_SYS_ID":
+            return float(self.config.system_id)
+        vp = self._vehicle_params()
+        if spec.attr == "com_obl_rc_act":
+            return float(_OBL_TO_PX4[vp.com_obl_rc_act.name])
+        if spec.attr is not None:
+            return float(getattr(vp, spec.attr))
+        a = vp.tecs.airspeed
+        return {"FW_AIRSPD_TRIM": a.fw_airspd_trim, "FW_AIRSPD_MIN": a.fw_airspd_min,
+                "FW_AIRSPD_MAX": a.fw_airspd_max, "FW_R_LIM": vp.lateral.fw_r_lim,
+                "VT_ARSP_TRANS": vp.vtol.vt_arsp_trans}[name]
+
+    def _send_param(self, name: str) -> None:
+        spec = self._params[name]
+        ptype = mavlink.MAV_PARAM_TYPE_INT32 if spec.is_int else mavlink.MAV_PARAM_TYPE_REAL32
+        value = _as_float_bits(self._param_value(name), spec.is_int)
+        self._send(self._mav.param_value_encode(name.encode(), value, ptype, len(self._param_names),
+                                                self._param_names.index(name)))
+
+    def _on_param_request_list(self, m: mavlink.MAVLink_message) -> None:
+        for name in self._param_names:
+            self._send_param(name)
+
+    def _on_param_request_read(self, m: mavlink.MAVLink_param_request_read_message) -> None:
+        if 0 <= m.param_index < len(self._param_names):
+            self._send_param(self._param_names[m.param_index])
+            return
+        name = _param_name(m.param_id)
+        if name in self._params:
+            self._send_param(name)
+        else:
+            self.stats.ignored += 1  # PX4 does not answer unknown names either
+
+    def _on_param_set(self, m: mavlink.MAVLink_param_set_message) -> None:
+        name = _param_name(m.param_id)
+        spec = self._params.get(name)
+        if spec is None:
+            self.stats.ignored += 1
+            return
+        is_int = spec.is_int or m.param_type in (mavlink.MAV_PARAM_TYPE_INT32, mavlink.MAV_PARAM_TYPE_UINT32,
+                                                 mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_UINT8,
+                                                 mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_UINT16)
+        value = _from_float_bits(m.param_value, is_int and m.param_type != mavlink.MAV_PARAM_TYPE_REAL32)
+        if spec.writable and _finite(value) and spec.lo <= value <= spec.hi:
+            self._apply_param(spec, value)
+        self._send_param(name)  # the (possibly unchanged) value: PX4 answers a refused set this way
+
+    def _apply_param(self, spec: ParamSpec, value: float) -> None:
+        if spec.name == "MIS_TAKEOFF_ALT":
+            self._own_params[spec.name] = value
+        if spec.attr is None:
+            return
+        v = self._world.vehicle(self._i)
+        if spec.attr == "com_obl_rc_act":
+            names = {3: "RTL", 4: "LAND", 5: "HOLD"}
+            if int(value) not in names:
+                return
+            v.params = replace(v.params, com_obl_rc_act=FailsafeAction[names[int(value)]])
+        else:
+            v.params = replace(v.params, **{spec.attr: float(value)})
+
+    # ----------------------------------------------------------------- misc messages
+    def _on_timesync(self, m: mavlink.MAVLink_timesync_message) -> None:
+        if m.tc1 == 0:  # a request: answer with our clock
+            self._send(self._mav.timesync_encode(int(self._now_s() * 1e9), m.ts1))
+
+    def _on_ping(self, m: mavlink.MAVLink_ping_message) -> None:
+        if m.target_system == 0:  # a request (a reply to us carries our ids)
+            self._send(self._mav.ping_encode(m.time_usec, m.seq, self._peer[0], self._peer[1]))
+
+    def _on_heartbeat(self, m: mavlink.MAVLink_message) -> None:
+        pass  # the sender's address is recorded by the dispatcher
+
+    # dispatch tables (read-only, filled below the class)
+    _handlers: Mapping[str, Callable[[VehicleEndpoint, Any], None]] = MappingProxyType({})
+    _commands: Mapping[int, Callable[[VehicleEndpoint, tuple[float, ...]], Result]] = MappingProxyType({})
+
+    # ----------------------------------------------------------------- telemetry
+    def tick(self) -> int:
+        """Send the streams due at the world's current time; returns how many messages went out."""
+        now = self._now_s()
+        if now < self._next_any and not self._oneshots:
+            return 0
+        self._update_vtol_takeoff()
+        s: VehicleState | None = None
+        sent = 0
+        nxt = self._next
+        intervals = self._intervals
+        soonest = math.inf
+        for name, due in nxt.items():
+            iv = intervals[name]
+            if now + 1e-9 >= due:
+                if s is None:
+                    s = self._world.state(self._i)
+                self._send_stream(name, s)
+                sent += 1
+                # keep the phase (no drift) unless we fell behind by more than one interval
+                due = due + iv if due + iv > now else now + iv
+                nxt[name] = due
+            soonest = min(soonest, due)
+        self._next_any = soonest
+        if self._oneshots:
+            self._flush_oneshots()
+        return sent
+
+    def _update_vtol_takeoff(self) -> None:
+        if not self._vtol_takeoff:
+            return
+        v = self._world.vehicle(self._i)
+        if v.mode is Mode.HOLD and v.vtol_state is VtolState.MC:
+            self._vtol_takeoff = False
+            self._world.transition(self._i, True)  # PX4's VTOL takeoff: climb, then transition
+        elif v.mode not in (Mode.TAKEOFF, Mode.HOLD):
+            self._vtol_takeoff = False
+
+    def _home_alt(self) -> float:
+        if self._home_alt_msl is None:
+            v = self._world.vehicle(self._i)
+            h = v.home_ned
+            self._home_alt_msl = self._world.ltp.to_geodetic(h[0], h[1], h[2])[2]
+        return self._home_alt_msl
+
+    def _send_stream(self, name: str, s: VehicleState) -> None:
+        mav = self._mav
+        t = s.time_s
+        ms = int(t * 1000) & 0xFFFFFFFF
+        us = int(t * 1e6)
+        roll, pitch, yaw = s.euler_rad
+        p, q, r = s.rates_body_rad_s
+        vn, ve, vd = s.velocity_ned_m_s
+        if name == "heartbeat":
+            px4 = px4_mode_of(s.mode, vtol_takeoff=self._vtol_takeoff)
+            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+            if px4.value[0] == 4:
+                base |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+            elif px4 is Px4Mode.OFFBOARD:
+                base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+            if s.armed:
+                base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            status = mavlink.MAV_STATE_ACTIVE if s.armed else mavlink.MAV_STATE_STANDBY
+            msg = mav.heartbeat_encode(MAV_TYPE_VTOL_STANDARD, mavlink.MAV_AUTOPILOT_PX4, base,
+                                       px4.custom_mode, status)
+        elif name == "sys_status":
+            msg = mav.sys_status_encode(_SENSORS, _SENSORS, _SENSORS, 100, 16000, -1, -1, 0, 0, 0, 0, 0, 0)
+        elif name == "attitude":
+            msg = mav.attitude_encode(ms, roll, pitch, yaw, p, q, r)
+        elif name == "attitude_quaternion":
+            w, x, y, z = s.quat_wxyz
+            msg = mav.attitude_quaternion_encode(ms, w, x, y, z, p, q, r)
+        elif name == "local_position_ned":
+            h = self._world.vehicle(self._i).home_ned
+            n, e, d = s.position_ned_m
+            msg = mav.local_position_ned_encode(ms, n - h[0], e - h[1], d - h[2], vn, ve, vd)
+        elif name == "global_position_int":
+            hdg = round(math.degrees(yaw) * 100) % 36000
+            rel = s.alt_msl_m - self._home_alt()
+            msg = mav.global_position_int_encode(ms, _deg7(s.lat_deg), _deg7(s.lon_deg),
+                                                 _clamp_i32(s.alt_msl_m * 1000), _clamp_i32(rel * 1000),
+                                                 _clamp_i16(vn * 100), _clamp_i16(ve * 100),
+                                                 _clamp_i16(vd * 100), hdg)
+        elif name == "home_position":
+            v = self._world.vehicle(self._i)
+            hn, he, hd = v.home_ned
+            lat, lon, alt = self._world.ltp.to_geodetic(hn, he, hd)
+            msg = mav.home_position_encode(_deg7(lat), _deg7(lon), _clamp_i32(alt * 1000), 0.0, 0.0, 0.0,
+                                           (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, us)
+        elif name == "extended_sys_state":
+            msg = mav.extended_sys_state_encode(s.vtol_state.value, s.landed_state.value)
+        elif name == "vfr_hud":
+            gs = math.hypot(vn, ve)
+            hdg = round(math.degrees(yaw)) % 360
+            msg = mav.vfr_hud_encode(s.airspeed_m_s, gs, hdg, round(100 * s.throttle), s.alt_msl_m, -vd)
+        elif name == "altitude":
+            rel = s.alt_msl_m - self._home_alt()
+            msg = mav.altitude_encode(us, s.alt_msl_m, s.alt_msl_m, rel, rel, math.nan, s.alt_agl_m)
+        elif name == "gps_raw_int":
+            gs = math.hypot(vn, ve)
+            cog = round(math.degrees(math.atan2(ve, vn)) * 100) % 36000 if gs > 0.1 else 65535
+            msg = mav.gps_raw_int_encode(us, 3, _deg7(s.lat_deg), _deg7(s.lon_deg),
+                                         _clamp_i32(s.alt_msl_m * 1000), 70, 100, min(65534, int(gs * 100)),
+                                         cog, 12)
+        elif name == "timesync":
+            msg = mav.timesync_encode(0, int(t * 1e9))
+        elif name == "attitude_target":
+            if self._last_att is None:
+                return
+            qq, thrust, mask = self._last_att
+            msg = mav.attitude_target_encode(ms, mask, qq, 0.0, 0.0, 0.0, thrust)
+        elif name == "autopilot_version":
+            caps = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
+            uid = 0x44_4E_47_56_46_00_00_00 | self.config.system_id
+            msg = mav.autopilot_version_encode(caps, (1 << 24) | (15 << 16), 0, 0, 0, [0] * 8, [0] * 8,
+                                               [0] * 8, 0, 0, uid)
+        else:  # pragma: no cover - names come from the tables above
+            return
+        self._send(msg)
+
+
+def _param_name(raw: object) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return str(raw).rstrip("\x00").strip()
+
+
+def _deg7(deg: float) -> int:
+    return _clamp_i32(deg * 1e7)
+
+
+def _clamp_i32(x: float) -> int:
+    if not math.isfinite(x):
+        return 0
+    return max(-(2**31), min(2**31 - 1, round(x)))
+
+
+def _clamp_i16(x: float) -> int:
+    if not math.isfinite(x):
+        return 0
+    return max(-32768, min(32767, round(x)))
+
+
+VehicleEndpoint._handlers = MappingProxyType({
+    "COMMAND_LONG": VehicleEndpoint._on_command_long,
+    "COMMAND_INT": VehicleEndpoint._on_command_int,
+    "SET_ATTITUDE_TARGET": VehicleEndpoint._on_set_attitude_target,
+    "SET_POSITION_TARGET_LOCAL_NED": VehicleEndpoint._on_set_position_target,
+    "PARAM_REQUEST_LIST": VehicleEndpoint._on_param_request_list,
+    "PARAM_REQUEST_READ": VehicleEndpoint._on_param_request_read,
+    "PARAM_SET": VehicleEndpoint._on_param_set,
+    "TIMESYNC": VehicleEndpoint._on_timesync,
+    "PING": VehicleEndpoint._on_ping,
+    "HEARTBEAT": VehicleEndpoint._on_heartbeat,
+})
+VehicleEndpoint._commands = MappingProxyType({
+    mavlink.MAV_CMD_COMPONENT_ARM_DISARM: VehicleEndpoint._cmd_arm,
+    mavlink.MAV_CMD_NAV_TAKEOFF: VehicleEndpoint._cmd_takeoff,
+    mavlink.MAV_CMD_NAV_VTOL_TAKEOFF: VehicleEndpoint._cmd_vtol_takeoff,
+    mavlink.MAV_CMD_DO_VTOL_TRANSITION: VehicleEndpoint._cmd_transition,
+    mavlink.MAV_CMD_DO_SET_MODE: VehicleEndpoint._cmd_set_mode,
+    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: VehicleEndpoint._cmd_rtl,
+    mavlink.MAV_CMD_NAV_LAND: VehicleEndpoint._cmd_land,
+    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: VehicleEndpoint._cmd_message_interval,
+    mavlink.MAV_CMD_REQUEST_MESSAGE: VehicleEndpoint._cmd_request_message,
+    mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: VehicleEndpoint._cmd_capabilities,
+    mavlink.MAV_CMD_GET_HOME_POSITION: VehicleEndpoint._cmd_home,
+})
