@@ -329,6 +329,7 @@ class VehicleEndpoint:
         self._vtol_takeoff = False  # NAV_VTOL_TAKEOFF: transition once the climb is done
         self._last_att: tuple[tuple[float, float, float, float], float, int] | None = None
         self._home_alt_msl: float | None = None
+        self._hb_state: tuple[Mode, bool] | None = None
         self._closed = False
 
     # ----------------------------------------------------------------- plumbing
@@ -717,9 +718,15 @@ class VehicleEndpoint:
     def tick(self) -> int:
         """Send the streams due at the world's current time; returns how many messages went out."""
         now = self._now_s()
+        self._update_vtol_takeoff()
+        v = self._world.vehicle(self._i)
+        if (v.mode, v.armed) != self._hb_state:
+            # a mode change (a failsafe, too) is announced at once, not at the next 1 Hz heartbeat
+            self._hb_state = (v.mode, v.armed)
+            self._next["heartbeat"] = now
+            self._next_any = now
         if now < self._next_any and not self._oneshots:
             return 0
-        self._update_vtol_takeoff()
         s: VehicleState | None = None
         sent = 0
         nxt = self._next

@@ -1,0 +1,449 @@
+"""The mission sequence on top of a :class:`~missions.link.Link`: from the ground to formation flight.
+
+    wait for heartbeat + position → arm (retrying) → VTOL takeoff to the mission altitude →
+    transition to fixed-wing → setpoint stream, then OFFBOARD → guidance at its rate → hold / RTL
+
+Guidance, per tick (``guidance_hz``): the field ``χ̂`` at ``ξ = [x, τ]`` (x from telemetry, ENU, in
+the field's frame) → its physical velocity ``χ̂^ph`` (ENU) → :class:`autopilot.FwVelocityController`
+(heading, coordinated-turn roll (37), TECS (38)) → SET_ATTITUDE_TARGET. ENU ↔ NED happens in
+:meth:`MissionClient._enu` and nowhere else.
+
+The virtual coordinates τ are this guidance computer's own state. Between two ticks they are
+integrated on sub-steps with classic RK4, ``x`` moving at the measured ground velocity: the
+normalized fields multiply the consensus rate by ``≈ v_c / ‖χt^ph + χn^ph‖``, so one Euler step per
+tick is unstable at 5 Hz; the sub-step count is chosen from a bound on the consensus' fastest rate
+(``k_c · max(scale · r) · 2 · max in-degree``) so that ``h' · rate ≤ 2`` (RK4's real-axis limit is 2.78).
+
+A vehicle whose telemetry goes stale leaves the team: its setpoint stream is stopped (its own
+offboard-loss failsafe takes over, RTL on PX4), the field is rebuilt on the remaining vehicles'
+sub-graph and formation, and the others go on. It does not re-join during the mission.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+import guidance as g
+from autopilot import FwVelocityController, LateralParams, TecsParams, VtolState, ned_to_enu
+from missions.link import Link, LinkAck, Telemetry
+from sim.vehicle import LandedState, Mode, VehicleParams
+
+__all__ = [
+    "ClientError",
+    "EndAction",
+    "GuidanceSpec",
+    "GuidanceTick",
+    "MissionClient",
+    "MissionPlan",
+    "MissionResult",
+    "Stage",
+]
+
+Vec3 = tuple[float, float, float]
+
+
+class ClientError(ValueError):
+    """A mission plan is inconsistent with its link or out of range."""
+
+
+class Stage(Enum):
+    """Where the mission sequence is (per team)."""
+
+    CONNECT = "connect"
+    ARM = "arm"
+    TAKEOFF = "takeoff"
+    TRANSITION = "transition"
+    OFFBOARD = "offboard"
+    GUIDANCE = "guidance"
+    END = "end"
+    DONE = "done"
+
+
+class EndAction(Enum):
+    HOLD = Mode.HOLD
+    RTL = Mode.RTL
+
+
+@dataclass(frozen=True)
+class GuidanceSpec:
+    """What builds the field for any subset of the team: surface, graph, formation, gains.
+
+    ``offset_enu`` is where the field's origin lies in the mission frame (ENU, m): the field sees
+    ``x = position_enu - offset_enu``.
+    """
+
+    surface: object
+    graph: g.Graph
+    formation: g.Formation
+    name: str = "dngvf"
+    # gains are multiplied by v_c in the normalized field: k·v_c ≈ 0.1 /s keeps a 15 m/s fixed-wing's
+    # cross-track closure slower than its turn (k = 0.05 made it overshoot by ±100 m)
+    k: tuple[float, ...] = (0.005, 0.005, 0.01)
+    kc: tuple[float, ...] = (0.05, 0.05)
+    v: tuple[float, ...] = (1.0, 0.0)
+    vc: float = 15.0
+    singular_threshold: float = 0.1
+    offset_enu: Vec3 = (0.0, 0.0, 0.0)
+
+    def build(self, members: Sequence[int]) -> g.GuidingField:
+        """The field on the sub-graph and sub-formation of ``members`` (team indices)."""
+        idx = np.asarray(members, dtype=int)
+        if idx.size == 0:
+            raise ClientError("a field needs at least one vehicle")
+        adj = self.graph.adjacency[np.ix_(idx, idx)]
+        deltas = [d[np.ix_(idx, idx)] for d in self.formation.deltas]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", g.SpanningTreeWarning)  # a split team still flies
+            return g.make_field(self.name, surface=self.surface, graph=g.Graph(adj),
+                                formation=g.Formation(*deltas), k=self.k, kc=self.kc, v=self.v, vc=self.vc,
+                                singular_threshold=self.singular_threshold, allow_no_spanning_tree=True)
+
+
+def _airframe_tecs() -> TecsParams:
+    return VehicleParams().tecs  # our quadplane's trims; for another airframe pass its own
+
+
+@dataclass(frozen=True)
+class MissionPlan:
+    """The whole mission: guidance, initial τ (n, m), altitude, rates, timeouts, what to do at the end."""
+
+    guidance: GuidanceSpec
+    tau0: tuple[tuple[float, ...], ...]
+    altitude_m: float = 80.0
+    guidance_hz: float = 5.0
+    duration_s: float = 60.0  # guidance phase
+    end: EndAction = EndAction.HOLD
+    min_tau_substeps: int = 2
+    max_tau_substeps: int = 400
+    arm_attempts: int = 10
+    retry_s: float = 1.0  # between attempts of arm/transition/offboard (link time)
+    connect_timeout_s: float = 30.0
+    climb_timeout_s: float = 120.0
+    transition_timeout_s: float = 40.0
+    offboard_lead_s: float = 1.5  # setpoints flowing before OFFBOARD is asked (PX4 needs ~1.5 s)
+    project_tau: bool = True  # start guidance from the surface points nearest the vehicles
+    altitude_tolerance_m: float = 1.0
+    lateral: LateralParams = field(default_factory=LateralParams)
+    tecs: TecsParams = field(default_factory=_airframe_tecs)
+
+    def __post_init__(self) -> None:
+        for n in ("altitude_m", "guidance_hz", "duration_s", "retry_s", "connect_timeout_s",
+                  "climb_timeout_s", "transition_timeout_s", "offboard_lead_s", "altitude_tolerance_m"):
+            v = getattr(self, n)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+                raise ClientError(f"MissionPlan.{n} must be a finite number > 0, got {v!r}")
+        for n in ("min_tau_substeps", "max_tau_substeps", "arm_attempts"):
+            v = getattr(self, n)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ClientError(f"MissionPlan.{n} must be an int >= 1, got {v!r}")
+        if not isinstance(self.guidance, GuidanceSpec):
+            raise ClientError("MissionPlan.guidance must be a GuidanceSpec")
+        if not isinstance(self.end, EndAction):
+            raise ClientError(f"MissionPlan.end must be an EndAction, got {self.end!r}")
+        tau = np.asarray(self.tau0, dtype=float)
+        if tau.ndim != 2 or tau.shape[0] != self.guidance.graph.n or not np.all(np.isfinite(tau)):
+            raise ClientError(f"MissionPlan.tau0 must be finite, shape (n={self.guidance.graph.n}, m), "
+                              f"got {tau.shape}")
+
+
+@dataclass(frozen=True)
+class GuidanceTick:
+    """One guidance instant: who flew, where, with which τ, the field's errors (rows: ``members``)."""
+
+    time_s: float
+    members: tuple[int, ...]
+    position_enu_m: np.ndarray  # (k, 3) in the field's frame
+    tau: np.ndarray  # (k, m)
+    e_s: np.ndarray  # (k, d) surface error φ
+    e_c: np.ndarray  # (k, m) coordination error
+    velocity_cmd_enu: np.ndarray  # (k, 3)
+    substeps: int
+
+
+@dataclass(frozen=True)
+class MissionResult:
+    """How the mission went: the last stage reached, who flew to the end, the guidance record."""
+
+    stage: Stage
+    completed: bool
+    members: tuple[int, ...]  # still in the team at the end
+    dropped: tuple[tuple[int, float], ...]  # (vehicle, link time it was dropped)
+    ticks: tuple[GuidanceTick, ...]
+    events: tuple[str, ...]
+
+
+class MissionClient:
+    """Fly ``plan`` with the vehicles of ``link`` (team index = link index)."""
+
+    def __init__(self, link: Link, plan: MissionPlan, *, log: Callable[[str], None] | None = None,
+                 on_tick: Callable[[GuidanceTick], None] | None = None) -> None:
+        if not isinstance(link, Link):
+            raise ClientError(f"link must be a missions.link.Link, got {type(link).__name__}")
+        if not isinstance(plan, MissionPlan):
+            raise ClientError(f"plan must be a MissionPlan, got {type(plan).__name__}")
+        if plan.guidance.graph.n != link.n:
+            raise ClientError(f"the plan is for {plan.guidance.graph.n} vehicles, the link has {link.n}")
+        self.link, self.plan = link, plan
+        self._log_fn = log
+        self._on_tick = on_tick
+        self._events: list[str] = []
+        self._members: list[int] = list(range(link.n))
+        self._dropped: list[tuple[int, float]] = []
+        self._ticks: list[GuidanceTick] = []
+        self._tau = np.asarray(plan.tau0, dtype=float).copy()
+        self._ctl = [FwVelocityController(plan.lateral, plan.tecs) for _ in range(link.n)]
+        self._fields: dict[tuple[int, ...], g.GuidingField] = {}
+        self.stage = Stage.CONNECT
+
+    # --------------------------------------------------------------- helpers
+    def _log(self, text: str) -> None:
+        line = f"[{self.link.time_s:8.2f}] {text}"
+        self._events.append(line)
+        if self._log_fn is not None:
+            self._log_fn(line)
+
+    @staticmethod
+    def _enu(v_ned: Vec3) -> np.ndarray:
+        """NED → ENU, the one crossing between the vehicles' frame and the guidance's."""
+        return np.asarray(ned_to_enu(v_ned), dtype=float)
+
+    def _tel(self, i: int) -> Telemetry | None:
+        return self.link.telemetry(i)
+
+    def _drop(self, i: int, why: str) -> None:
+        if i in self._members:
+            self._members.remove(i)
+            self._dropped.append((i, self.link.time_s))
+            self.link.stop_stream(i)  # the vehicle's own offboard-loss failsafe takes over
+            self._log(f"vehicle {i} dropped: {why}")
+
+    def _check_stale(self) -> None:
+        for i in list(self._members):
+            if self.link.is_stale(i):
+                self._drop(i, "telemetry stale")
+
+    def _wait(self, pred: Callable[[int], bool], timeout_s: float, what: str,
+              each: Callable[[int], None] | None = None, poll_s: float = 0.1) -> None:
+        """Advance until ``pred(i)`` holds for every member; members that time out are dropped."""
+        t_end = self.link.time_s + timeout_s
+        while True:
+            if self.stage is not Stage.CONNECT:
+                self._check_stale()
+            waiting = [i for i in self._members if not pred(i)]
+            if not waiting:
+                return
+            if self.link.time_s >= t_end:
+                for i in waiting:
+                    self._drop(i, f"{what}: timed out after {timeout_s:g} s")
+                return
+            if each is not None:
+                for i in waiting:
+                    each(i)
+            self.link.advance(poll_s)
+
+    def _retry(self, name: str, send: Callable[[int], LinkAck], attempts: int) -> None:
+        """Send a command to every member until accepted, ``retry_s`` apart; drop who never accepts."""
+        pending = list(self._members)
+        for attempt in range(attempts):
+            for i in list(pending):
+                if i not in self._members:
+                    pending.remove(i)
+                    continue
+                ack = send(i)
+                if ack.accepted:
+                    pending.remove(i)
+                else:
+                    why = "no answer" if ack.timed_out else f"{ack.result.name} {ack.reason}".strip()
+                    self._log(f"vehicle {i}: {name} attempt {attempt + 1}: {why}")
+            if not pending:
+                return
+            self.link.advance(self.plan.retry_s)
+        for i in pending:
+            self._drop(i, f"{name} never accepted")
+
+    # --------------------------------------------------------------- the sequence
+    def run(self) -> MissionResult:
+        """The whole sequence; returns at the end (or when nobody is left)."""
+        steps = (self.connect, self.arm, self.takeoff, self.transition, self.start_offboard, self.guide,
+                 self.finish)
+        for step in steps:
+            step()
+            if not self._members:
+                self._log("no vehicle left")
+                return self.result(False)
+        self.stage = Stage.DONE
+        return self.result(True)
+
+    def result(self, completed: bool) -> MissionResult:
+        return MissionResult(self.stage, completed, tuple(self._members), tuple(self._dropped),
+                             tuple(self._ticks), tuple(self._events))
+
+    def connect(self) -> None:
+        self.stage = Stage.CONNECT
+        heard = getattr(self.link, "heard", lambda i: self._tel(i) is not None)
+        self._wait(lambda i: bool(heard(i)) and not self.link.is_stale(i), self.plan.connect_timeout_s,
+                   "heartbeat and position")
+        self._log(f"connected: {self._members}")
+
+    def arm(self) -> None:
+        self.stage = Stage.ARM
+        self._retry("arm", self.link.arm, self.plan.arm_attempts)
+        self._log(f"armed: {self._members}")
+
+    def takeoff(self) -> None:
+        self.stage = Stage.TAKEOFF
+        alt = self.plan.altitude_m
+        self._retry("takeoff", lambda i: self.link.takeoff(i, alt), self.plan.arm_attempts)
+        homes = {i: t.altitude_m for i in self._members if (t := self._tel(i)) is not None}
+        tol = self.plan.altitude_tolerance_m
+
+        def up(i: int) -> bool:
+            t = self._tel(i)
+            return (t is not None and t.mode is Mode.HOLD and t.landed_state is LandedState.IN_AIR
+                    and abs(t.altitude_m - homes.get(i, 0.0) - alt) < tol + 0.5)
+
+        self._wait(up, self.plan.climb_timeout_s, "climb")
+        self._log(f"at {alt:g} m: {self._members}")
+
+    def transition(self) -> None:
+        self.stage = Stage.TRANSITION
+        self._retry("transition", lambda i: self.link.transition(i, True), self.plan.arm_attempts)
+
+        def fw(i: int) -> bool:
+            t = self._tel(i)
+            return t is not None and t.vtol_state is VtolState.FW
+
+        self._wait(fw, self.plan.transition_timeout_s, "front transition")
+        self._log(f"fixed-wing: {self._members}")
+
+    def start_offboard(self) -> None:
+        self.stage = Stage.OFFBOARD
+        if self.plan.project_tau:
+            self._project_tau()
+        self._tick(0.0, record=False)  # the first guidance setpoints start each stream
+        t_end = self.link.time_s + self.plan.offboard_lead_s
+        while self.link.time_s < t_end:
+            self.link.advance(1.0 / self.plan.guidance_hz)
+            self._tick(1.0 / self.plan.guidance_hz, record=False)
+        self._retry("offboard", lambda i: self.link.set_mode(i, Mode.OFFBOARD), self.plan.arm_attempts)
+        self._log(f"offboard: {self._members}")
+
+    def guide(self) -> None:
+        """Guidance at ``guidance_hz`` for ``duration_s``; stale vehicles drop out."""
+        self.stage = Stage.GUIDANCE
+        h = 1.0 / self.plan.guidance_hz
+        t_end = self.link.time_s + self.plan.duration_s
+        last = self.link.time_s
+        while self.link.time_s < t_end - 1e-9 and self._members:
+            self.link.advance(h)
+            now = self.link.time_s
+            self._check_stale()
+            for i in list(self._members):
+                t = self._tel(i)
+                if t is not None and t.mode is not Mode.OFFBOARD:
+                    self._drop(i, f"left OFFBOARD (mode {getattr(t.mode, 'name', t.mode)})")
+            if self._members:
+                self._tick(now - last)
+            last = now
+
+    def finish(self) -> None:
+        self.stage = Stage.END
+        mode = self.plan.end.value
+        for i in self._members:
+            self.link.stop_stream(i)
+        self._retry(f"end ({mode.name})", lambda i: self.link.set_mode(i, mode), 3)
+        self._log(f"end: {mode.name} for {self._members}")
+
+    # --------------------------------------------------------------- guidance
+    def _project_tau(self) -> None:
+        """τ ← the surface point nearest each vehicle (Gauss-Newton from the current τ): a decoupled
+        field does not pull τ toward the robot, so a τ far behind the vehicle would turn it around."""
+        members = [i for i in self._members if self._tel(i) is not None]
+        if not members:
+            return
+        surf = self.plan.guidance.surface
+        off = np.asarray(self.plan.guidance.offset_enu, dtype=float)
+        x = np.stack([self._enu(self._tel(i).position_ned_m) for i in members]) - off  # type: ignore[union-attr]
+        idx = np.asarray(members)
+        tau = self._tau[idx].copy()
+        for _ in range(30):
+            f = np.asarray(surf.f(tau))  # type: ignore[attr-defined]
+            jac = np.asarray(surf.jacobian(tau))  # type: ignore[attr-defined]
+            step = np.stack([np.linalg.lstsq(jac[k], x[k] - f[k], rcond=None)[0]
+                             for k in range(len(members))])
+            tau = tau + step
+            if float(np.max(np.abs(step))) < 1e-6:
+                break
+        if np.all(np.isfinite(tau)):
+            self._tau[idx] = tau
+        self._log(f"τ projected: {np.round(tau, 3).tolist()}")
+
+    def _field(self) -> g.GuidingField:
+        key = tuple(self._members)
+        fld = self._fields.get(key)
+        if fld is None:
+            fld = self._fields[key] = self.plan.guidance.build(key)
+        return fld
+
+    def _tick(self, h: float, record: bool = True) -> None:
+        """Integrate τ over the last ``h`` seconds, then send every member its new attitude target."""
+        members = tuple(self._members)
+        tels = [self._tel(i) for i in members]
+        if any(t is None for t in tels):
+            return
+        fld = self._field()
+        off = np.asarray(self.plan.guidance.offset_enu, dtype=float)
+        x = np.stack([self._enu(t.position_ned_m) for t in tels]) - off  # type: ignore[union-attr]
+        vel = np.stack([self._enu(t.velocity_ned_m_s) for t in tels])  # type: ignore[union-attr]
+        idx = np.asarray(members)
+        tau = self._tau[idx]
+        subs = 0
+        if h > 0:
+            tau, subs = self._integrate_tau(fld, x - h * vel, vel, tau, h)
+            self._tau[idx] = tau
+        terms = fld.terms(np.concatenate([x, tau], axis=1))
+        v_cmd = terms.xi_dot[:, : fld.d]
+        for row, (i, t) in enumerate(zip(members, tels, strict=True)):
+            assert t is not None
+            roll, _, yaw = t.euler_rad
+            out = self._ctl[i].step(max(h, 1e-3) if h > 0 else 1.0 / self.plan.guidance_hz,
+                                    tuple(v_cmd[row]),  # type: ignore[arg-type]
+                                    heading=yaw, roll=roll, airspeed=t.airspeed_m_s, altitude=t.altitude_m,
+                                    height_rate=-t.velocity_ned_m_s[2])
+            self.link.set_attitude_target(i, out.q, out.thrust)
+        if record:
+            tick = GuidanceTick(self.link.time_s, members, x, tau.copy(), terms.e_s, terms.e_c, v_cmd, subs)
+            self._ticks.append(tick)
+            if self._on_tick is not None:
+                self._on_tick(tick)
+
+    def _integrate_tau(self, fld: g.GuidingField, x0: np.ndarray, vel: np.ndarray, tau: np.ndarray,
+                       h: float) -> tuple[np.ndarray, int]:
+        """RK4 on sub-steps over ``[t - h, t]``, x moving from ``x0`` at ``vel`` (the measured motion)."""
+        d = fld.d
+        t0 = fld.terms(np.concatenate([x0, tau], axis=1))
+        lap = fld.graph.laplacian()
+        lam = 2.0 * float(np.max(np.diag(lap))) if lap.size else 0.0  # Gershgorin bound on λmax(L)
+        rate = float(np.max(fld.kc)) * float(np.max(t0.scale * t0.r)) * lam
+        n_sub = min(self.plan.max_tau_substeps, max(self.plan.min_tau_substeps, math.ceil(h * rate / 2.0)))
+        hs = h / n_sub
+
+        def f(x: np.ndarray, tt: np.ndarray) -> np.ndarray:
+            return fld(np.concatenate([x, tt], axis=1))[:, d:]
+
+        for j in range(n_sub):
+            xa = x0 + (j * hs) * vel
+            xm, xb = xa + 0.5 * hs * vel, xa + hs * vel
+            k1 = f(xa, tau)
+            k2 = f(xm, tau + 0.5 * hs * k1)
+            k3 = f(xm, tau + 0.5 * hs * k2)
+            k4 = f(xb, tau + hs * k3)
+            tau = tau + (hs / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return tau, n_sub
+
