@@ -1,0 +1,88 @@
+"""The mission client over both links: ground to formation flight, drop-out of a stale vehicle."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mavlink_helpers import free_port_block
+
+import guidance as g
+from missions.client import GuidanceSpec, MissionClient, MissionPlan, Stage
+from missions.link import InProcessLink, MavlinkLink
+from sim.vehicle import Mode
+from sim.world import World, WorldConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def plan(duration: float = 45.0) -> MissionPlan:
+    # a level plane at 40 m, flown north, the two vehicles 30 m apart abreast (τ1 offset)
+    spec = GuidanceSpec(surface=g.Plane(origin=(0, 0, 40.0), u=(1, 0, 0), w=(0, 1, 0)),
+                        graph=g.Graph.complete(2),
+                        formation=g.Formation.from_offsets(np.array([0.0, 30.0]), np.zeros(2)))
+    return MissionPlan(spec, tau0=((0.0, 0.0), (10.0, 0.0)), altitude_m=40.0, duration_s=duration)
+
+
+def check_formation(res, link) -> None:  # type: ignore[no-untyped-def]
+    assert res.completed and res.stage is Stage.DONE and res.members == (0, 1)
+    last = res.ticks[-1]
+    p = last.position_enu_m
+    assert abs(p[1, 0] - p[0, 0] - 30.0) < 3.0  # 30 m apart east
+    assert abs(p[1, 1] - p[0, 1]) < 3.0  # abreast
+    assert np.all(np.abs(last.e_s) < 3.0) and np.all(np.abs(last.e_c) < 1.0)
+
+
+def test_in_process_ground_to_formation() -> None:
+    link = InProcessLink(World(WorldConfig(n_vehicles=2)))
+    res = MissionClient(link, plan()).run()
+    check_formation(res, link)
+    link.advance(0.1)
+    assert all(link.telemetry(i).mode is Mode.HOLD for i in range(2))
+
+
+def test_stale_vehicle_drops_out_others_go_on() -> None:
+    link = InProcessLink(World(WorldConfig(n_vehicles=2)))
+    c = MissionClient(link, plan(30.0))
+    for step in (c.connect, c.arm, c.takeoff, c.transition, c.start_offboard):
+        step()
+    cut_at = link.time_s + 5.0
+    orig = link.advance
+
+    def advance(dt: float) -> None:
+        orig(dt)
+        if link.time_s >= cut_at:
+            link.cut(1)
+
+    link.advance = advance  # type: ignore[method-assign]
+    c.guide()
+    res = c.result(True)
+    assert res.members == (0,) and res.dropped[0][0] == 1
+    assert res.ticks[-1].members == (0,)
+    assert link.world.vehicle(1).mode is Mode.RTL  # its own failsafe took over
+    assert link.world.vehicle(0).mode is Mode.OFFBOARD
+
+
+@pytest.mark.slow
+def test_two_vehicles_over_mavlink_ground_to_formation() -> None:
+    base = free_port_block(4)
+    speed = 8.0
+    srv = subprocess.Popen([sys.executable, "-m", "missions.cli", "sim", "--vehicles", "2",
+                            "--port", str(base), "--local-port", str(base + 2), "--speed", str(speed),
+                            "--duration", "400"],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert "ready" in (srv.stdout.readline() if srv.stdout else "")
+        with MavlinkLink(2, base_port=base, time_scale=speed) as link:
+            res = MissionClient(link, plan()).run()
+            check_formation(res, link)
+    finally:
+        srv.terminate()
+        try:
+            srv.wait(10)
+        except subprocess.TimeoutExpired:
+            srv.kill()
+            srv.wait(5)
