@@ -237,6 +237,7 @@ class _Planner:
         speed = np.linalg.norm(reference.derivatives(t, 1)[1], axis=1)
         s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))])
         self.t_fine, self.s_fine, self.length = t, s, float(s[-1])
+        self.speed_ends = (float(speed[0]), float(speed[-1]))
         n_r = max(math.ceil(self.length / st.spacing_m), 4)
         s_samp = np.linspace(0.0, self.length, n_r, endpoint=False) if self.closed else np.linspace(
             0.0, self.length, n_r + 1
@@ -255,7 +256,12 @@ class _Planner:
 
     # geometry
     def tau_of(self, s: np.ndarray) -> np.ndarray:
-        return np.interp(s, self.s_fine, self.t_fine)
+        """τ_r at arc length ``s``; beyond an open reference's ends, along the end tangents."""
+        t = np.interp(s, self.s_fine, self.t_fine)
+        if not self.closed:
+            t = np.where(s < 0.0, self.a + s / self.speed_ends[0], t)
+            t = np.where(s > self.length, self.b + (s - self.length) / self.speed_ends[1], t)
+        return t
 
     def s_of(self, tau: float) -> float:
         x = tau
@@ -326,14 +332,18 @@ class _Planner:
             return d.min(axis=1)
 
         n_bg = max(math.ceil(length / w), 3)
-        bg = np.linspace(0.0, length, n_bg, endpoint=False) if self.closed else np.linspace(
-            0.0, length, n_bg + 1
-        )
+        if self.closed:
+            bg = np.linspace(0.0, length, n_bg, endpoint=False)
+        else:
+            # two more anchors past each end: the spline's not-a-knot end intervals (which damp
+            # nothing) then lie outside the domain, where the surface freezes the profiles anyway
+            step = length / n_bg
+            bg = np.linspace(-2.0 * step, length + 2.0 * step, n_bg + 5)
         edge = np.concatenate([s_p - w, s_p + w])
         if self.closed:
             edge = np.mod(edge, length)
         else:
-            edge = edge[(edge >= 0.0) & (edge <= length)]
+            edge = edge[(edge >= -2.0 * w) & (edge <= length + 2.0 * w)]
         tol = 1e-9 * max(length, 1.0)
         edge = edge[dist(edge) >= w - tol]
         if edge.size:

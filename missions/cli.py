@@ -13,6 +13,7 @@ COMMAND_MODULES = [
     "missions.cmd_demo",
     "missions.cmd_kinematic",
     "missions.cmd_ablation",
+    "missions.cmd_plan",
     "missions.cmd_sim",
 ]
 
