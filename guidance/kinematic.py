@@ -13,18 +13,19 @@ Two readings of "10 Hz guidance" (:class:`Scheme`):
 
 How τ is integrated under ``HOLD_VELOCITY`` (:class:`TauIntegrator`):
 
-* ``EXPONENTIAL_EULER``: exponential Euler on sub-steps of ``h' = h / substeps``. On each sub-step
-  ``τ̇ = g + D c(τ)`` with ``c = -k_c (L τ - b)`` and ``D = diag(scale · r)`` frozen at the start of
-  the sub-step; the stiff linear consensus part is integrated exactly,
-  ``τ ← τ + h' φ1(h' A) τ̇``, ``A = -k_c D L``, ``φ1(z) = (e^z - 1)/z``; the rest is explicit.
-  One field evaluation and one symmetric eigen-decomposition per sub-step.
+* ``EXPONENTIAL_EULER``: exponential Euler on sub-steps of ``h' = h / substeps``. The virtual
+  rate is split as ``τ̇ = F = A τ + N`` with the stiff linear consensus part ``A = -k_c D L``,
+  ``D = diag(scale · r)`` frozen at the start of the guidance period (one symmetric
+  eigen-decomposition per period), and ``τ ← τ + h' φ1(h' A) F``, ``φ1(z) = (e^z - 1)/z``: exact
+  for the consensus, explicit for the rest. One field evaluation per sub-step.
 * ``EXPONENTIAL`` (default): the second-order exponential Runge-Kutta method ETD2RK with the same
   ``A``: the exponential-Euler step is a predictor ``τ_p``; the field is evaluated again at
-  ``[x(t + h'), τ_p]`` and ``τ ← τ_p + h' φ2(h' A) (N(τ_p) - N(τ))`` with ``N = F - A τ`` the
-  non-stiff remainder and ``φ2(z) = (e^z - 1 - z)/z²``. Because the correction is evaluated at the
-  end of the sub-step, the fast consensus modes settle onto the slow manifold of the *end* state
-  (stiff accuracy), which first-order and midpoint exponential rules miss by O(h).
-  Two evaluations and one eigen-decomposition per sub-step.
+  ``[x(t + h'), τ_p]`` and ``τ ← τ_p + h' φ2(h' A) (N(τ_p) - N(τ))``, ``φ2(z) = (e^z - 1 - z)/z²``.
+  Because the correction is evaluated at the end of the sub-step, the fast consensus modes settle
+  onto the slow manifold of the *end* state (stiff accuracy), which first-order and midpoint
+  exponential rules miss by O(h). Two evaluations per sub-step.
+* Both exponential integrators add sub-steps in the guidance periods where some robot is near
+  ``‖χt^ph + χn^ph‖ = 0`` (see :func:`_racing_substeps`).
 * ``RK4``: classic fixed-step RK4 on the sub-steps (four field evaluations each): the fine-step
   reference the exponential scheme is checked against.
 
@@ -267,6 +268,31 @@ def _tau_rate(fld: GuidingField, x: np.ndarray, tau: np.ndarray, counter: _Count
     return fld(np.concatenate([x, tau], axis=1))[:, fld.d:]
 
 
+# near the adaptation floor, sub-steps per guidance period are raised until h' · (racing rate)
+# is below _RACING_LIMIT; robots whose denominator exceeds _RACING_BAND · ε ‖J w‖ do not count
+_RACING_LIMIT = 4.0
+_RACING_BAND = 2.0
+_MAX_SUBSTEPS = 16
+
+
+def _racing_substeps(fld: GuidingField, t: FieldTerms, h: float) -> int:
+    """Sub-steps needed for the nonlinear "racing" mode near ``‖χt^ph + χn^ph‖ = 0``.
+
+    There ``τ̇ ≈ v_c r (w + c) / den(τ)`` with ``den = ‖J w - K (x - f(τ))‖`` and
+    ``|∂den/∂τ| ≲ k ‖J‖``, so ``∂τ̇/∂τ`` is up to ``scale² r k ‖J w‖ / v_c``: ≈ 900/s at the
+    adaptation floor ``den = ε ‖J w‖`` on the Appendix A surface, where the adapted field is also
+    only piecewise smooth. That feedback is not part of the linear consensus the exponential step
+    treats exactly; it is resolved by sub-stepping the guidance periods in which some robot is
+    within ``_RACING_BAND · ε ‖J w‖`` of the set.
+    """
+    jw = np.linalg.norm(t.chi_t[:, : fld.d], axis=1)
+    near = t.denominator < _RACING_BAND * fld.singular_threshold * jw
+    if not np.any(near):
+        return 1
+    rate = float(np.max((t.scale**2 * t.r * jw)[near])) * float(np.max(fld.k)) / fld.vc
+    return min(_MAX_SUBSTEPS, int(np.ceil(h * rate / _RACING_LIMIT)))
+
+
 def _hold_velocity_step(
     fld: GuidingField,
     terms0: FieldTerms,
@@ -280,6 +306,8 @@ def _hold_velocity_step(
     d = fld.d
     x0, tau = xi[:, :d], xi[:, d:].copy()
     vel = terms0.xi_dot[:, :d]
+    if integrator is not TauIntegrator.RK4:
+        substeps = max(substeps, _racing_substeps(fld, terms0, h))
     hs = h / substeps
     # one A = -k_c D L per guidance step, D = scale · r at its start; the remainder N absorbs
     # D's drift over the step

@@ -263,3 +263,19 @@ def test_circle_case2_decoupled_keeps_es_zero_up_to_the_hold_error():
     c, f = coarse[FieldKind.DGVF].mean_es.max(), fine[FieldKind.DGVF].mean_es.max()
     assert f < 0.05 * fine[FieldKind.GVF].mean_es.max()
     assert 3.5 < c / f < 6.5
+
+
+def test_racing_substeps_only_near_the_singular_set():
+    from guidance.kinematic import _racing_substeps
+
+    fld, _ = _team("ngvf", n=3)
+    tau = np.zeros((3, 2))
+    on = np.concatenate([STIFF_PLANE.f(tau), tau], axis=1)
+    assert _racing_substeps(fld, fld.terms(on), 0.1) == 1
+    # robot 1 sits ‖J w‖/k ahead of its virtual point along J w: ‖χt^ph + χn^ph‖ = 0
+    jw = STIFF_PLANE.jacobian(tau)[1] @ fld.w
+    ahead = on.copy()
+    ahead[1, :3] += jw / fld.k
+    t = fld.terms(ahead)
+    assert t.gain_factor[1] != 1.0
+    assert 1 < _racing_substeps(fld, t, 0.1) <= 16
