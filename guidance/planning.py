@@ -317,6 +317,84 @@ class _Planner:
             g = g[:-1]
         return g
 
+    def refine(self, ii: np.ndarray, jj: np.ndarray, scale: C2Profile, rot: C2Profile,
+               factor: int = 6) -> np.ndarray:
+        """Least ``clearance - guard - d_safe`` over the cells around samples ``(ii, jj)``,
+        resampled ``factor`` times finer (their own, smaller guard): ``>= 0`` certifies them.
+
+        The coarse guard is conservative where the cells are large; this keeps it from calling
+        a cross-section infeasible that only the sampling made look too close.
+        """
+        n_r, n_f = self.tau_r.size, self.tau_f.size
+        u = np.linspace(-1.0, 1.0, 2 * factor + 1)
+
+        def around(vals: np.ndarray, idx: np.ndarray, n: int, period: float) -> np.ndarray:
+            lo_i, hi_i = idx - 1, idx + 1
+            if math.isfinite(period):  # wrap, shifting by a period
+                lo = np.where(lo_i < 0, vals[lo_i % n] - period, vals[lo_i % n])
+                hi = np.where(hi_i >= n, vals[hi_i % n] + period, vals[hi_i % n])
+            else:  # an open end: the cell on that side does not exist
+                lo, hi = vals[np.maximum(lo_i, 0)], vals[np.minimum(hi_i, n - 1)]
+            c = vals[idx][:, None]
+            return np.where(u < 0, c + u * (c - lo[:, None]), c + u * (hi[:, None] - c))
+
+        per_r = self.b - self.a if self.closed else math.inf
+        fa, fb = self.base.domain_f
+        per_f = fb - fa if self.base.closed_f else math.inf
+        tr = around(self.tau_r, ii, n_r, per_r)  # (n, m)
+        tf = around(self.tau_f, jj, n_f, per_f)
+        n, m = tr.shape
+        fr, mm = self._frames(tr.ravel())
+        k, beta = scale.evaluate(tr.ravel())[0], rot.evaluate(tr.ravel())[0]
+        ff = np.asarray(self.formation.derivatives(tf.ravel(), 0)[0]).reshape(n, 1, m, 3)
+        c, sn = np.cos(beta).reshape(n, m, 1), np.sin(beta).reshape(n, m, 1)
+        f1, f2, f3 = ff[..., 0], ff[..., 1], ff[..., 2]
+        g2, g3 = c * f2 - sn * f3, sn * f2 + c * f3  # (n, m, m)
+        mm = mm.reshape(n, m, 1, 3, 3)
+        off = f1[..., None] * mm[..., 0] + g2[..., None] * mm[..., 1] + g3[..., None] * mm[..., 2]
+        pts = fr.reshape(n, m, 1, 3) + k.reshape(n, m, 1, 1) * off  # (n, m_r, m_f, 3)
+        d = signed_distances(self.obstacles, pts.reshape(-1, 3)).min(axis=0).reshape(n, m, m)
+        d1 = np.linalg.norm(pts[:, 1:, 1:] - pts[:, :-1, :-1], axis=-1)
+        d2 = np.linalg.norm(pts[:, 1:, :-1] - pts[:, :-1, 1:], axis=-1)
+        cell = 0.5 * np.maximum(d1, d2)
+        g = np.zeros((n, m, m))
+        for di in (0, 1):
+            for dj in (0, 1):
+                sl = g[:, di : di + m - 1, dj : dj + m - 1]
+                np.maximum(sl, cell, out=sl)
+        return (d - g - self.st.d_safe).reshape(n, -1).min(axis=1)
+
+    def assess(self, scale: C2Profile, rot: C2Profile, every_row: bool = False) -> dict[str, np.ndarray]:
+        """Points, guard, clearance and certified excess ``(n_r, n_f)`` of the current profiles.
+
+        ``excess = clearance - guard - d_safe`` (``inf`` on rows skipped as certainly clear);
+        samples failing only because of the guard are re-checked by :meth:`refine`.
+        """
+        st, n_r = self.st, self.tau_r.size
+        k_s, b_s = scale.evaluate(self.tau_r)[0], rot.evaluate(self.tau_r)[0]
+        pts = self.points(self.fr, self.m, k_s, b_s)
+        guard = self.guard(pts)
+        clear = np.full((n_r, st.n_tau_f), np.inf)
+        excess = np.full((n_r, st.n_tau_f), np.inf)
+        if self.obstacles:
+            if every_row:
+                rows = np.arange(n_r)
+            else:  # the Lipschitz bound clears these rows by a wide margin, whatever τf
+                kmax = max(float(k_s.max()), st.k_max)
+                slack = self.ref_clear - kmax * self.r_f - guard.max(axis=1) - st.d_safe
+                rows = np.flatnonzero(slack < 10.0 * st.margin_m + 5.0)
+            if rows.size:
+                clear[rows] = self._clear_rows(pts[rows])
+                excess[rows] = clear[rows] - guard[rows] - st.d_safe
+            ii, jj = np.nonzero((excess < 0.0) & (clear >= st.d_safe))
+            if ii.size:
+                order = np.argsort(excess[ii, jj])[:4000]  # bounded work; the rest stay failing
+                ii, jj = ii[order], jj[order]
+                for lo in range(0, ii.size, 500):
+                    sl = slice(lo, lo + 500)
+                    excess[ii[sl], jj[sl]] = self.refine(ii[sl], jj[sl], scale, rot)
+        return {"pts": pts, "guard": guard, "clear": clear, "excess": excess, "k": k_s, "beta": b_s}
+
     # profiles
     def profiles(self, knots: list[_Knot]) -> tuple[C2Profile, C2Profile, list[PlanKnot]]:
         st, length = self.st, self.length
@@ -444,18 +522,9 @@ def plan_surface(
     pts0 = pl.points(pl.fr, pl.m, np.ones(n_r), np.zeros(n_r))
     initial = float(pl._clear_rows(pts0).min()) if obs else math.inf
     while True:
-        k_s, b_s = scale.evaluate(pl.tau_r)[0], rot.evaluate(pl.tau_r)[0]
-        pts = pl.points(pl.fr, pl.m, k_s, b_s)
-        guard = pl.guard(pts)
-        # rows whose Lipschitz lower bound clears by a wide margin need no distance evaluation
-        kmax_now = max(float(k_s.max()), st.k_max)
-        slack_rows = pl.ref_clear - kmax_now * pl.r_f - guard.max(axis=1) - st.d_safe
-        rows = np.flatnonzero(slack_rows < 10.0 * st.margin_m + 5.0)
-        excess = np.full((n_r, st.n_tau_f), np.inf)  # clearance - guard - d_safe
-        clear_rows = np.full((n_r, st.n_tau_f), np.inf)
-        if obs and rows.size:
-            clear_rows[rows] = pl._clear_rows(pts[rows])
-            excess[rows] = clear_rows[rows] - guard[rows] - st.d_safe
+        ev = pl.assess(scale, rot)
+        pts, guard, clear_rows, excess = ev["pts"], ev["guard"], ev["clear"], ev["excess"]
+        k_s, b_s = ev["k"], ev["beta"]
         flat = int(np.argmin(excess))
         i, j = divmod(flat, st.n_tau_f)
         worst = float(clear_rows[i, j])
@@ -467,7 +536,7 @@ def plan_surface(
             history.append(PlanStep(**step, action="clear"))
             status, message = "clear", (
                 f"clear: every sample clears d_safe {st.d_safe:g} m plus its sampling guard "
-                f"(at most {guard.max():.3f} m)"
+                f"(at most {guard.max():.3f} m; closer ones certified on a 6x finer local grid)"
             )
             break
         if iterations >= st.max_iterations:
@@ -493,6 +562,9 @@ def plan_surface(
         win = np.union1d(win, [i])
         target = st.d_safe + float(guard[win].max()) + margin  # the whole window's guard
         sol = pl.solve(win, k0, b0, target)
+        if sol is None:  # the coarse guard may ask too much: the refined check decides later
+            target = st.d_safe + float(guard[win].max()) / 6.0 + margin
+            sol = pl.solve(win, k0, b0, target)
         knot_tau = float(pl.tau_of(np.array([s_knot]))[0])
         if sol is None:
             history.append(PlanStep(**step, action="infeasible", knot_tau_r=knot_tau,
@@ -520,15 +592,14 @@ def plan_surface(
     surface = PTFrameSurface(reference, formation, scale=scale, rotation=rot, theta0=st.theta0,
                              k_min=st.k_min)
     # final report on the whole sampling (every row evaluated)
-    k_s, b_s = scale.evaluate(pl.tau_r)[0], rot.evaluate(pl.tau_r)[0]
-    pts = pl.points(pl.fr, pl.m, k_s, b_s)
-    guard = pl.guard(pts)
+    ev = pl.assess(scale, rot, every_row=True)
+    guard = ev["guard"]
     collisions: tuple[Collision, ...] = ()
-    final = math.inf
+    final = float(ev["clear"].min())
     if obs:
+        pts = ev["pts"]
         d = signed_distances(obs, pts.reshape(-1, 3)).reshape(len(obs), n_r, st.n_tau_f)
-        final = float(d.min())
-        collisions = _collisions(obs, d, pts, pl.tau_r, st.d_safe + guard)
+        collisions = _collisions(obs, d, pts, pl.tau_r, ev["excess"] < 0.0)
     clear = status == "clear" and not collisions
     if status == "clear" and collisions:  # cannot happen with the same sampling; be explicit
         status, message = "iteration-limit", "final check found collisions"
@@ -595,23 +666,29 @@ def _infeasible_message(pl: _Planner, st: PlanSettings, tau: float, name: str, t
            f"rotation |β| <= {math.degrees(st.beta_max):.4g}° lets that cross-section clear "
            f"{target:.3f} m (d_safe {st.d_safe:g} m + guard and margin)")
     rc = float(np.min(pl.ref_clear))
+    i = int(np.argmin(pl.ref_clear))
     if rc < st.d_safe:
-        i = int(np.argmin(pl.ref_clear))
         msg += (f"; the reference curve itself comes within {rc:.3f} m of an obstacle at τr = "
                 f"{pl.tau_r[i]:.6g}: replan it first (Remark 5, step 1)")
+    elif rc < st.k_lo * pl.r_f + st.d_safe:
+        msg += (f"; the reference passes {rc:.3f} m from an obstacle at τr = {pl.tau_r[i]:.6g} while "
+                f"the smallest cross-section (k = {st.k_lo:g}) still reaches {st.k_lo * pl.r_f:.3f} m "
+                f"from it: lower k_min or replan the reference (Remark 5, step 1)")
     return msg
 
 
 def _collisions(obs: tuple[Obstacle, ...], d: np.ndarray, pts: np.ndarray, tau_r: np.ndarray,
-                need: np.ndarray) -> tuple[Collision, ...]:
+                failing: np.ndarray) -> tuple[Collision, ...]:
+    """Per obstacle: the failing samples nearest to it, their τr range and the closest point."""
+    nearest = np.argmin(d, axis=0)
     out = []
-    for o, do in zip(obs, d, strict=True):
-        bad = do < need
+    for n, o in enumerate(obs):
+        bad = failing & (nearest == n)
         if not bad.any():
             continue
         rows = np.flatnonzero(bad.any(axis=1))
-        flat = int(np.argmin(do))
-        i, j = divmod(flat, do.shape[1])
-        out.append(Collision(o.name, float(do[i, j]), float(tau_r[rows[0]]), float(tau_r[rows[-1]]),
-                             tuple(float(x) for x in pts[i, j])))  # type: ignore[arg-type]
+        do = np.where(bad, d[n], np.inf)
+        i, j = divmod(int(np.argmin(do)), do.shape[1])
+        out.append(Collision(o.name, float(d[n, i, j]), float(tau_r[rows[0]]), float(tau_r[rows[-1]]),
+                             (float(pts[i, j, 0]), float(pts[i, j, 1]), float(pts[i, j, 2]))))
     return tuple(out)
