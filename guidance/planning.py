@@ -481,7 +481,14 @@ class _Planner:
             j = feas[np.argmin(cost[feas])]
             best = (float(cost[j]), float(kk[j]), float(bb[j]))
             starts.insert(0, (best[1], best[2]))
-        cons = {"type": "ineq", "fun": lambda x: g_batch(np.array([x[0]]), np.array([x[1]]))[0]}
+        def g_rows(x: np.ndarray) -> np.ndarray:
+            # one constraint per (obstacle, cross-section): the least over its τf samples. A min
+            # is only piecewise smooth, but per-sample constraints (thousands) make SLSQP's
+            # subproblem the bottleneck; the result is verified on every sample below anyway
+            n_t = len(taus)
+            return g_batch(np.array([x[0]]), np.array([x[1]]))[0].reshape(len(near) * n_t, -1).min(axis=1)
+
+        cons = {"type": "ineq", "fun": g_rows}
         for x0 in starts:
             res = minimize(lambda x: (x[0] - k0) ** 2 + (x[1] - b0) ** 2, np.array(x0), method="SLSQP",
                            bounds=[(st.k_lo, st.k_max), (-st.beta_max, st.beta_max)],
