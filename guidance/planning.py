@@ -14,18 +14,20 @@ Choices beyond the paper (reasons in the docs):
   those closer than ``transition_m`` to a planned knot, plus one anchor ``transition_m`` before and
   after each run of planned knots. A change then fades over one ``transition_m`` interval, and
   what leaks past the anchors decays by about 0.27 per knot interval.
-- Sampling guard. Signed distance is 1-Lipschitz, so a surface point within ``h`` of a sample has at
-  least the sample's clearance minus ``h``. ``clear`` requires every sample to clear
-  ``d_safe + h``, ``h`` half the longest diagonal of the sampling's cells (second-order surface
-  curvature inside a cell is neglected).
+- Sampling guard. Signed distance is 1-Lipschitz and a cell's points are within half its longest
+  diagonal of a corner, so a sample must clear ``d_safe`` plus the largest half-diagonal of its
+  cells (second-order surface curvature inside a cell is neglected). Samples that fail only
+  because of this guard are re-checked on a 6x finer local grid with its own guard.
 - Cross-section problem. The feasible ``(k, β)`` set can be non-convex or split (tilt either way),
   so a grid over ``[k_lo, k_max] × [-β_max, β_max]`` finds feasible points first; SLSQP then
-  polishes from the best of them and from the current values. Every τ_f sample and every nearby
-  obstacle is one smooth constraint. No feasible grid point and no SLSQP success: infeasible.
+  polishes from the best of them and from the current values, with one constraint per obstacle and
+  cross-section (the least over its τ_f samples). Candidates are verified on every sample. No
+  feasible grid point and no SLSQP success: infeasible.
 - A knot's ``(k, β)`` must clear all sampled cross-sections within ``window_m`` of it (the spline
   is nearly constant there), so the next worst point is not right beside it; a worst point that
   close anyway tightens the knot (margin + ``margin_m``) instead of adding a near-duplicate.
-- ``k >= k_min`` must hold between knots too: an undershoot gets a floor knot at ``k_lo``.
+- ``k >= k_min`` must hold between knots too: an undershoot gets a floor knot on the chord of its
+  neighbours (at least ``k_lo``).
 """
 
 from __future__ import annotations
@@ -249,6 +251,7 @@ class _Planner:
         self.tau_f = np.linspace(fa, fb, st.n_tau_f, endpoint=not closed_f)
         self.ff = np.asarray(formation.derivatives(self.tau_f, 0)[0])  # (n_f, 3)
         self.r_f = float(np.max(np.linalg.norm(self.ff, axis=1)))
+        self.r_f_bound = 1.02 * self.r_f  # between τ_f samples ‖F_f‖ may exceed the sampled max
         self.fr, self.m = self._frames(self.tau_r)
         self.ref_clear = self._clear_rows(self.fr[:, None, :])[:, 0] if obstacles else np.full(
             self.tau_r.size, np.inf
@@ -381,7 +384,7 @@ class _Planner:
                 rows = np.arange(n_r)
             else:  # the Lipschitz bound clears these rows by a wide margin, whatever τf
                 kmax = max(float(k_s.max()), st.k_max)
-                slack = self.ref_clear - kmax * self.r_f - guard.max(axis=1) - st.d_safe
+                slack = self.ref_clear - 1.02 * kmax * self.r_f_bound - guard.max(axis=1) - st.d_safe
                 rows = np.flatnonzero(slack < 10.0 * st.margin_m + 5.0)
             if rows.size:
                 clear[rows] = self._clear_rows(pts[rows])
@@ -454,7 +457,7 @@ class _Planner:
         st = self.st
         fr, m = self.fr[rows], self.m[rows]
         taus = rows
-        reach = st.k_max * self.r_f
+        reach = st.k_max * self.r_f_bound
         ref_d = signed_distances(self.obstacles, fr)  # (n_obs, len(taus))
         near = [o for o, d in zip(self.obstacles, ref_d, strict=True) if d.min() - reach < target + 1.0]
         if not near:
