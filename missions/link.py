@@ -399,6 +399,9 @@ class MavlinkLink(Link):
 
     def pump(self) -> None:
         """Read whatever is waiting (non-blocking) and keep the streams alive."""
+        ready, _, _ = select.select(list(self._by_fd), [], [], 0)  # _pump_until reads only before its end
+        for fd in ready:
+            self._read(self._by_fd[fd])
         self._pump_until(time.monotonic())
 
     def _read(self, p: _Peer) -> None:

@@ -1,0 +1,387 @@
+"""The Link layer on its own: one mission NED frame over vehicles with different PX4 homes, staleness,
+command timeouts, the same Telemetry from InProcessLink and MavlinkLink, the 20 Hz setpoint stream."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import socket
+import threading
+import time
+from typing import Any
+
+import pytest
+from mavlink_helpers import free_port_block
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot import LocalTangentPlane, VtolState
+from missions.link import InProcessLink, Link, LinkError, MavlinkLink, Telemetry
+from sim.server import ServerConfig, SimServer
+from sim.vehicle import LandedState, Mode, Result
+from sim.world import Placement, World, WorldConfig
+
+ORIGIN = (47.397742, 8.545594, 488.0)  # the worlds' default origin (PX4 SITL's home)
+# far apart, so each vehicle's home (PX4's local origin) is somewhere else: two on the ground, one
+# airborne in fixed-wing loiter (its home is where it starts, 100 m up)
+HOMES = (Placement(), Placement(north_m=1500.0, east_m=300.0, heading_deg=90.0),
+         Placement(north_m=-800.0, east_m=-2500.0, alt_agl_m=100.0, airspeed_m_s=15.0, pitch_deg=3.4))
+
+
+class RecordingLink(MavlinkLink):
+    """A MavlinkLink that also keeps the latest LOCAL_POSITION_NED of each vehicle (PX4's own frame)."""
+
+    def __init__(self, n: int, **kw: Any) -> None:
+        super().__init__(n, **kw)
+        self.local: dict[int, tuple[float, float, float]] = {}
+        self._idx = {id(p): i for i, p in enumerate(self._peers)}
+
+    def _on(self, p: Any, m: mavlink.MAVLink_message) -> None:
+        if m.get_type() == "LOCAL_POSITION_NED":
+            self.local[self._idx[id(p)]] = (m.x, m.y, m.z)
+        super()._on(p, m)
+
+
+class Served:
+    """A SimServer and a MavlinkLink on free loopback ports, driven from the test (one thread) or by a
+    server thread (for commands, which wait for their COMMAND_ACK)."""
+
+    def __init__(self, placements: tuple[Placement, ...], *, origin: tuple[float, float, float] = ORIGIN,
+                 speed: float = 1.0, **link_kw: Any) -> None:
+        n = len(placements)
+        base = free_port_block(2 * n)
+        self.link = RecordingLink(n, ports=tuple(range(base, base + n)), origin=origin, time_scale=speed,
+                                  **link_kw)
+        try:
+            self.srv = SimServer(ServerConfig(world=WorldConfig(placements=placements), port=base,
+                                              local_port=base + n, speed=speed))
+        except BaseException:
+            self.link.close()
+            raise
+        self.world = self.srv.world
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def step(self, sim_s: float, only: tuple[int, ...] | None = None) -> None:
+        """Step the world ``sim_s`` as fast as it goes; endpoints (all, or ``only``) serve each step."""
+        eps = self.srv.endpoints if only is None else tuple(self.srv.endpoints[i] for i in only)
+        w = self.world
+        end = w.time_s + sim_s
+        k = 0
+        while w.time_s < end - 1e-9:
+            w.step()
+            for ep in eps:
+                ep.poll()
+                ep.tick()
+            k += 1
+            if k % 5 == 0:
+                self.link.pump()
+        self.link.pump()
+
+    def start(self) -> None:
+        self._stop.clear()
+        self._thread = threading.Thread(target=self.srv.run, kwargs={"stop": self._stop.is_set,
+                                                                      "max_wall_s": 20.0}, daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join(5.0)
+            assert not self._thread.is_alive()
+            self._thread = None
+
+    def wait_heard(self, timeout_s: float = 5.0) -> None:
+        end = time.monotonic() + timeout_s
+        while not all(self.link.heard(i) for i in range(self.link.n)) and time.monotonic() < end:
+            self.link.advance(0.05 * self.link._scale)
+        assert all(self.link.heard(i) for i in range(self.link.n))
+
+    def close(self) -> None:
+        self.stop()
+        self.srv.close()
+        self.link.close()
+
+
+@pytest.fixture
+def served() -> Any:
+    made: list[Served] = []
+
+    def make(*a: Any, **kw: Any) -> Served:
+        s = Served(*a, **kw)
+        made.append(s)
+        return s
+
+    yield make
+    for s in made:
+        s.close()
+
+
+# ------------------------------------------------------------------------------ one mission frame
+@pytest.mark.parametrize("shift", [(0.0, 0.0, 0.0), (400.0, -250.0, -20.0)])
+def test_one_mission_frame_over_different_px4_homes(served: Any, shift: tuple[float, float, float]) -> None:
+    world_ltp = LocalTangentPlane(*ORIGIN)
+    origin = world_ltp.to_geodetic(*shift)  # the mission frame's origin, `shift` (NED) from the world's
+    s = served(HOMES, origin=origin)
+    s.step(1.0)
+    link, w = s.link, s.world
+    homes = [w.vehicle(i).home_ned for i in range(3)]
+    assert math.dist(homes[0], homes[1]) > 1000 and math.dist(homes[0], homes[2]) > 2000
+    for i in range(3):
+        t = link.telemetry(i)
+        assert t is not None
+        truth = w.state(i).position_ned_m
+        # each PX4 reports its local position about its own home ...
+        local = s.link.local[i]
+        moved = 15.0 * 0.05 if i == 2 else 0.05  # the airborne one flies on between two messages
+        assert math.dist(tuple(a + b for a, b in zip(local, homes[i], strict=True)), truth) < moved + 0.05
+        if i < 2:
+            assert math.dist(local, (0.0, 0.0, 0.0)) < 0.5
+        # ... and the link places every vehicle in the one mission frame from its global position
+        expect = LocalTangentPlane(*origin).to_ned(*world_ltp.to_geodetic(*truth))
+        assert math.dist(t.position_ned_m, expect) < moved + 0.05
+        # which, near the origin, is the world's frame shifted by the origin's offset
+        shifted = tuple(a - b for a, b in zip(truth, shift, strict=True))
+        assert math.dist(t.position_ned_m, shifted) < moved + 1.0
+    # the whole team in one frame: distances between vehicles are those of the world
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        d_link = math.dist(link.telemetry(i).position_ned_m, link.telemetry(j).position_ned_m)
+        d_world = math.dist(w.state(i).position_ned_m, w.state(j).position_ned_m)
+        assert abs(d_link - d_world) < 1.5
+
+
+# ------------------------------------------------------------------------------ staleness
+def test_stale_when_the_server_stops(served: Any) -> None:
+    s = served((Placement(), Placement(east_m=20.0)), stale_after_s=0.3)
+    link = s.link
+    assert link.fresh() == () and link.is_stale(0) and link.telemetry(0) is None  # nothing heard yet
+    s.start()
+    s.wait_heard()
+    link.advance(0.2)
+    assert link.fresh() == (0, 1) and not link.is_stale(1)
+    s.stop()  # the server stops: nothing more comes in
+    link.advance(0.15)
+    assert link.fresh() == (0, 1)  # not yet: stale_after_s = 0.3
+    link.advance(0.3)
+    assert link.fresh() == () and link.is_stale(0) and link.is_stale(1)
+    assert link.telemetry(0) is not None  # the last telemetry is kept, only marked stale
+
+
+def test_one_vehicle_stale_the_other_fresh(served: Any) -> None:
+    s = served((Placement(), Placement(east_m=20.0)), stale_after_s=0.3, speed=1.0)
+    s.step(1.1)  # both heard
+    assert s.link.fresh() == (0, 1)
+    t_end = time.monotonic() + 0.6
+    while time.monotonic() < t_end:  # only vehicle 0's endpoint keeps serving
+        s.step(0.02, only=(0,))
+        time.sleep(0.01)
+    assert s.link.fresh() == (0,) and s.link.is_stale(1)
+
+
+def test_in_process_staleness_follows_the_cut() -> None:
+    link = InProcessLink(World(WorldConfig(n_vehicles=2)), stale_after_s=0.5)
+    link.advance(0.1)
+    assert link.fresh() == (0, 1)
+    link.cut(1)
+    link.advance(0.4)
+    assert link.fresh() == (0, 1)
+    link.advance(0.2)
+    assert link.fresh() == (0,)
+    link.cut(1, False)
+    link.advance(0.02)
+    assert link.fresh() == (0, 1)
+
+
+# ------------------------------------------------------------------------------ command timeouts
+class FakeVehicle:
+    """A raw UDP peer speaking as system 1: heartbeats, never an ACK; it records what it is sent."""
+
+    def __init__(self, link_port: int) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        self.mav = mavlink.MAVLink(None, 1, 1)
+        self.mav.robust_parsing = True
+        self.to = ("127.0.0.1", link_port)
+        self.got: list[tuple[float, mavlink.MAVLink_message]] = []
+
+    def heartbeat(self) -> None:
+        self.sock.sendto(self.mav.heartbeat_encode(22, 12, 0, 0x03040000, 3).pack(self.mav), self.to)
+
+    def read(self) -> list[mavlink.MAVLink_message]:
+        while True:
+            try:
+                data, _ = self.sock.recvfrom(65535)
+            except BlockingIOError:
+                break
+            now = time.monotonic()
+            self.mav.buf, self.mav.buf_index = bytearray(), 0
+            for m in self.mav.parse_buffer(data) or []:
+                self.got.append((now, m))
+        return [m for _, m in self.got]
+
+    def of(self, kind: str) -> list[tuple[float, mavlink.MAVLink_message]]:
+        self.read()
+        return [(t, m) for t, m in self.got if m.get_type() == kind]
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@pytest.fixture
+def fake() -> Any:
+    port = free_port_block(1)
+    link = MavlinkLink(1, ports=(port,), command_timeout_s=0.15, command_retries=2)
+    v = FakeVehicle(port)
+    try:
+        yield link, v
+    finally:
+        link.close()
+        v.close()
+
+
+def test_command_times_out_with_result_none(fake: Any) -> None:
+    link, v = fake
+    ack = link.arm(0)
+    assert ack.result is None and ack.timed_out and not ack.accepted and "not heard" in ack.reason
+    v.heartbeat()
+    link.advance(0.05)
+    t0 = time.monotonic()
+    ack = link.arm(0)
+    took = time.monotonic() - t0
+    assert ack.result is None and ack.timed_out and ack.command == "arm"
+    assert "2 tries" in ack.reason and 0.29 < took < 0.6  # 2 tries × 0.15 s, bounded
+    longs = [m for _, m in v.of("COMMAND_LONG")]
+    assert [m.command for m in longs] == [400, 400] and [m.confirmation for m in longs] == [0, 1]
+    assert (longs[0].target_system, longs[0].target_component, longs[0].param1) == (1, 1, 1.0)
+    # no position heard: a takeoff cannot be given an AMSL altitude, so it is not even sent
+    ack = link.takeoff(0, 30.0)
+    assert ack.result is None and "home" in ack.reason
+
+
+def test_command_times_out_when_the_server_stops(served: Any) -> None:
+    s = served((Placement(),), command_timeout_s=0.15, command_retries=2)
+    s.start()
+    s.wait_heard()
+    assert s.link.arm(0).result is Result.ACCEPTED
+    assert s.link.disarm(0).accepted
+    s.stop()
+    ack = s.link.arm(0)
+    assert ack.result is None and ack.timed_out
+    assert not s.world.vehicle(0).armed
+
+
+def test_in_process_cut_link_times_out() -> None:
+    link = InProcessLink(World(WorldConfig(n_vehicles=2)))
+    link.cut(0)
+    ack = link.arm(0)
+    assert ack.result is None and ack.timed_out
+    assert link.arm(1).accepted and not link.world.vehicle(0).armed
+
+
+# ------------------------------------------------------------------------------ same telemetry
+def _compare(a: Telemetry, b: Telemetry, moving: bool) -> None:
+    """``a`` over MAVLink, ``b`` in-process, the same world state."""
+    pos_tol = 0.5 if moving else 0.05  # GPI is up to one 50 Hz period older than the state
+    assert math.dist(a.position_ned_m, b.position_ned_m) < pos_tol
+    assert math.dist(a.velocity_ned_m_s, b.velocity_ned_m_s) < (0.3 if moving else 0.02)
+    for x, y in zip(a.euler_rad, b.euler_rad, strict=True):
+        assert abs(math.remainder(x - y, math.tau)) < (0.03 if moving else 1e-3)
+    assert abs(a.airspeed_m_s - b.airspeed_m_s) < (0.5 if moving else 0.05)
+    assert abs(a.lat_deg - b.lat_deg) < 1e-5 and abs(a.lon_deg - b.lon_deg) < 1e-5
+    assert abs(a.alt_msl_m - b.alt_msl_m) < (0.3 if moving else 0.01)
+    assert abs(a.altitude_m - b.altitude_m) < (0.3 if moving else 0.01)
+    assert (a.vtol_state, a.landed_state, a.mode, a.armed) == (b.vtol_state, b.landed_state, b.mode, b.armed)
+
+
+def test_in_process_and_mavlink_give_the_same_telemetry(served: Any) -> None:
+    s = served(HOMES)
+    s.step(1.2)  # every stream heard (HEARTBEAT is 1 Hz)
+    ip = InProcessLink(s.world)  # the same world, read directly
+    for i, moving in ((0, False), (1, False), (2, True)):
+        a, b = s.link.telemetry(i), ip.telemetry(i)
+        assert a is not None and b is not None
+        _compare(a, b, moving)
+    a, b = s.link.telemetry(0), ip.telemetry(0)
+    assert (a.mode, a.armed, a.vtol_state, a.landed_state) == (Mode.DISARMED, False, VtolState.MC,
+                                                              LandedState.ON_GROUND)
+    a = s.link.telemetry(2)
+    assert (a.mode, a.armed, a.vtol_state, a.landed_state) == (Mode.HOLD, True, VtolState.FW,
+                                                              LandedState.IN_AIR)
+    # a change of state (arming) reaches both the same way
+    s.start()
+    assert s.link.arm(0).accepted
+    s.link.advance(0.3)
+    s.stop()
+    s.step(0.05)
+    ip = InProcessLink(s.world)
+    _compare(s.link.telemetry(0), ip.telemetry(0), False)
+    assert s.link.telemetry(0).mode is Mode.HOLD and s.link.telemetry(0).armed
+    # both clocks tell how old the telemetry is the same way: fresh now
+    assert not s.link.is_stale(0) and not ip.is_stale(0)
+
+
+# ------------------------------------------------------------------------------ the setpoint stream
+def _q(roll: float) -> tuple[float, float, float, float]:
+    return (math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0)
+
+
+def test_mavlink_attitude_stream_at_20_hz_until_stopped(fake: Any) -> None:
+    link, v = fake
+    v.heartbeat()
+    link.advance(0.05)
+    link.set_attitude_target(0, _q(0.2), 0.6)
+    link.advance(1.0)
+    sp = v.of("SET_ATTITUDE_TARGET")
+    assert 20 <= len(sp) <= 22  # the first at once, then every 50 ms
+    stamps = [m.time_boot_ms for _, m in sp]  # the link's clock when each was sent
+    gaps = [b - a for a, b in itertools.pairwise(stamps)]
+    assert max(gaps) <= 70 and abs(sum(gaps) / len(gaps) - 50) < 3
+    m = sp[-1][1]
+    assert (m.target_system, m.target_component) == (1, 1) and abs(m.thrust - 0.6) < 1e-6
+    assert abs(m.q[1] - math.sin(0.1)) < 1e-6 and m.type_mask & 0b111 == 0b111  # attitude + thrust only
+    # a new setpoint replaces the old one in the stream, which also runs while a command waits
+    link.set_attitude_target(0, _q(-0.2), 0.5)
+    n0 = len(v.of("SET_ATTITUDE_TARGET"))
+    assert link.arm(0).timed_out  # 2 × 0.15 s with no ACK
+    sp = v.of("SET_ATTITUDE_TARGET")[n0 - 1:]
+    assert len(sp) >= 5 and all(abs(m.q[1] + math.sin(0.1)) < 1e-6 for _, m in sp)
+    assert link.streaming(0)
+    link.stop_stream(0)
+    assert not link.streaming(0)
+    n1 = len(v.of("SET_ATTITUDE_TARGET"))
+    link.advance(0.4)
+    assert len(v.of("SET_ATTITUDE_TARGET")) == n1  # stopped
+
+
+def test_in_process_attitude_stream_at_20_hz_until_stopped() -> None:
+    link = InProcessLink(World(WorldConfig(n_vehicles=1)))
+    got: list[tuple[float, tuple[float, ...], float]] = []
+    world = link.world
+    orig = world.set_attitude_target
+
+    def spy(i: int, q: Any, thrust: float) -> None:
+        got.append((world.time_s, tuple(q), thrust))
+        orig(i, q, thrust)
+
+    world.set_attitude_target = spy  # type: ignore[method-assign]
+    link.set_attitude_target(0, _q(0.1), 0.4)
+    link.advance(2.0)
+    assert 40 <= len(got) <= 41  # 20 Hz of simulated time
+    gaps = [b[0] - a[0] for a, b in itertools.pairwise(got)]
+    assert max(gaps) < 0.05 + world.dt + 1e-9
+    link.stop_stream(0)
+    n = len(got)
+    link.advance(1.0)
+    assert len(got) == n
+
+
+@pytest.mark.parametrize("make", ["in_process", "mavlink"])
+def test_both_links_refuse_bad_setpoints_alike(make: str, fake: Any) -> None:
+    link: Link = InProcessLink(World(WorldConfig(n_vehicles=1))) if make == "in_process" else fake[0]
+    with pytest.raises(LinkError):
+        link.set_attitude_target(0, (math.nan, 0.0, 0.0, 1.0), 0.5)
+    with pytest.raises(LinkError):
+        link.set_attitude_target(0, (1.0, 0.0, 0.0), 0.5)  # type: ignore[arg-type]
+    with pytest.raises(LinkError):
+        link.telemetry(5)
+    assert not link.streaming(0)
