@@ -19,7 +19,8 @@ from missions.config import (
 )
 from missions.experiments import MISSIONS_DIR, initial_state, mission_path
 
-BUNDLED = sorted(p.stem for p in MISSIONS_DIR.glob("*.toml"))
+# flight missions (a [flight] table, missions/flight_config.py) are not kinematic experiments
+BUNDLED = sorted(p.stem for p in MISSIONS_DIR.glob("*.toml") if "\n[flight]" not in p.read_text())
 
 MINIMAL = """
 [mission]
