@@ -15,6 +15,9 @@ COMMAND_MODULES = [
     "missions.cmd_ablation",
     "missions.cmd_plan",
     "missions.cmd_sim",
+    "missions.cmd_run",
+    "missions.cmd_compare",
+    "missions.cmd_paper",
 ]
 
 

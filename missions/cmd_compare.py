@@ -1,0 +1,38 @@
+"""``dngvf compare``: the time-averaged errors of flight runs side by side (like Table I), figures in
+the style of Figs. 19–21, JSON."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .compare import format_table, load_run, write_json, write_plots
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "compare",
+        help="compare flight runs: table of time-averaged errors, figures, JSON",
+        description="Print avg‖e_s‖, avg|e_c1|, avg|e_c2| (over each run's stated window), max bank, "
+        "min airspeed and min inter-vehicle distance per run directory of `dngvf run`.",
+    )
+    p.add_argument("runs", nargs="+", type=Path, metavar="DIR", help="run directories")
+    p.add_argument("--plots", type=Path, metavar="DIR", help="write PNG figures into DIR")
+    p.add_argument("--json", type=Path, metavar="PATH", help="write the table as JSON")
+    p.set_defaults(func=run_compare)
+
+
+def compare(dirs: list[Path], plots: Path | None = None, json_path: Path | None = None) -> int:
+    runs = [load_run(d) for d in dirs]
+    print(format_table(runs))
+    if json_path is not None:
+        print(f"wrote {write_json(json_path, runs)}", file=sys.stderr)
+    if plots is not None:
+        for p in write_plots(plots, runs):
+            print(f"wrote {p}", file=sys.stderr)
+    return 0
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    return compare(list(args.runs), args.plots, args.json)

@@ -1,0 +1,132 @@
+"""``dngvf run``: fly a flight mission (take-off → transition → formation) and log it into a directory.
+
+Headless and in-process by default (a lockstep JSBSim world, as fast as the machine allows); with
+``--endpoint udp://HOST:PORT`` the same mission flies whatever serves PX4's API ports there
+(``dngvf sim`` or PX4 SITL). Exit status: 0 when the mission completed, 1 on bad input, 3 when it
+ended without its vehicles, 130 on Ctrl-C (the logs are kept, the summary marked incomplete).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+from typing import TextIO
+
+from .client import Stage
+from .config import FieldKind
+from .flight_config import FlightMission, load_flight, resolve_mission
+from .logs import RunStatus, prepare_run_dir
+from .runner import Progress, RunResult, fly, parse_endpoint
+
+INCOMPLETE = 3
+INTERRUPTED = 130
+DEFAULT_MISSION = "sitl_8vtol"
+
+
+class ProgressBar:
+    """A one-line progress bar on a terminal (``\\r`` updates); elsewhere one line per 10 %."""
+
+    def __init__(self, label: str, stream: TextIO | None = None, width: int = 30) -> None:
+        self.label, self.width = label, width
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._last = -1.0
+        self._last_stage: Stage | None = None
+        self._wall = 0.0
+
+    def __call__(self, p: Progress) -> None:
+        if self.tty:
+            now = time.monotonic()
+            if now - self._wall < 0.1 and p.stage is self._last_stage and p.formation_fraction < 1:
+                return
+            self._wall = now
+            filled = round(self.width * p.formation_fraction)
+            bar = "#" * filled + "." * (self.width - filled)
+            end = "\n" if p.stage is Stage.DONE else ""
+            print(f"\r{self.label} [{bar}] {100 * p.formation_fraction:5.1f}%  {p.stage.value:<10} "
+                  f"t = {p.time_s:6.1f} s", end=end, file=self.stream, flush=True)
+        elif p.stage is Stage.GUIDANCE:
+            step = math.floor(10 * p.formation_fraction) / 10
+            if step > self._last:
+                self._last = step
+                print(f"{self.label}: formation {100 * step:3.0f}% (t = {p.time_s:.1f} s)",
+                      file=self.stream, flush=True)
+        elif p.stage is not self._last_stage:
+            print(f"{self.label}: {p.stage.value} (t = {p.time_s:.1f} s)", file=self.stream, flush=True)
+        self._last_stage = p.stage
+
+
+def add_flight_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--duration", type=float, metavar="S", help="seconds of formation flight")
+    p.add_argument("--vehicles", type=int, metavar="N", help="fly the mission's first N vehicles")
+    p.add_argument("--seed", type=int, metavar="S", help="simulation seed (turbulence)")
+    p.add_argument("--wind", type=float, nargs=3, metavar=("VN", "VE", "VD"),
+                   help="steady wind, the air mass velocity in NED [m/s], in-process only")
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "run",
+        help="fly a flight mission (take-off, transition, formation) and log it",
+        description="Fly MISSION (a TOML file, or the name of a bundled one such as sitl_8vtol) under "
+        "FIELD, in-process by default, and write vehicle<i>.tlog, log.csv, events.log and "
+        "summary.json into DIR (refused if DIR exists and is not empty).",
+    )
+    p.add_argument("mission", metavar="MISSION", help="mission file or bundled name (sitl_8vtol)")
+    p.add_argument("--field", choices=[f.value for f in FieldKind],
+                   help="guiding field (default: the mission's guidance.field)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="run directory to create")
+    add_flight_options(p)
+    p.add_argument("--endpoint", metavar="URL",
+                   help="fly over MAVLink: udp://HOST:PORT, vehicle i on PORT + i (PX4 SITL, dngvf sim)")
+    p.add_argument("--time-scale", type=float, default=1.0, metavar="X",
+                   help="with --endpoint: the simulator's speed factor (dngvf sim --speed); 1 for PX4")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run_run)
+
+
+def load_with_overrides(args: argparse.Namespace, field: FieldKind | None = None) -> FlightMission:
+    m = load_flight(resolve_mission(args.mission))
+    fld = field if field is not None else (FieldKind(args.field) if getattr(args, "field", None) else None)
+    return m.with_overrides(field=fld, vehicles=args.vehicles, duration_s=args.duration, seed=args.seed,
+                            wind_ned_m_s=tuple(args.wind) if args.wind else None)  # type: ignore[arg-type]
+
+
+def report(res: RunResult, stream: TextIO | None = None) -> None:
+    out = stream if stream is not None else sys.stdout
+    s, m = res.summary, res.summary["metrics"]
+
+    def f(x: object, fmt: str) -> str:
+        return "—" if x is None else format(x, fmt)  # type: ignore[arg-type]
+
+    w = m.get("window_s")
+    win = f"{w[0]:.0f}–{w[1]:.0f} s of formation flight" if w else "not reached"
+    print(f"{s['mission']} · {s['field'].upper()} · {s['vehicles']} vehicles · {s['status']}\n"
+          f"  avg‖e_s‖ {f(m['avg_es'], '.3f')} m   avg|e_c1| {f(m['avg_ec1'], '.4f')}   "
+          f"avg|e_c2| {f(m['avg_ec2'], '.4f')}   (window {win})\n"
+          f"  max bank {f(m['max_bank_deg'], '.1f')}°   min airspeed {f(m['min_airspeed_m_s'], '.1f')} m/s   "
+          f"min distance {f(m['min_distance_m'], '.1f')} m\n"
+          f"  sim {s['sim_time_s']:.1f} s in {s['wall_time_s']:.1f} s wall "
+          f"(real-time factor {f(s['real_time_factor'], '.1f')})   logs: {res.out_dir}", file=out)
+
+
+def run_run(args: argparse.Namespace) -> int:
+    mission = load_with_overrides(args)  # a bad file is refused here, before anything flies
+    if args.endpoint is not None:
+        parse_endpoint(args.endpoint)
+        if args.wind:
+            raise ValueError("--wind applies to in-process flights only (the endpoint owns its air)")
+    if not (math.isfinite(args.time_scale) and args.time_scale > 0):
+        raise ValueError(f"--time-scale must be > 0, got {args.time_scale}")
+    prepare_run_dir(args.out)
+    bar = None if args.quiet else ProgressBar(mission.field.value)
+    try:
+        res = fly(mission, args.out, endpoint=args.endpoint, time_scale=args.time_scale, progress=bar)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: logs kept in {args.out} (summary marked incomplete)", file=sys.stderr)
+        return INTERRUPTED
+    report(res)
+    return 0 if res.status is RunStatus.COMPLETE else INCOMPLETE

@@ -1,0 +1,402 @@
+"""Flight missions: a TOML description of a VTOL team flight (take-off → transition → formation under a
+guiding field), validated before anything flies.
+
+Layout (every key with its default in ``docs/missions.md``)::
+
+    [mission]    name (required), description
+    [surface]    reference ("appendix-b" | list of [x, y, z] points, ENU m), closed,
+                 formation ("circle-fit" | "circle"), formation_radius, formation_samples
+    [team]       vehicles (required), graph ("ring" | "directed-ring" | "complete"), columns,
+                 spacing_m, heading_deg
+    [formation]  kind ("even" | "offsets"), d1, d2 (offsets only)
+    [guidance]   field, rate_hz, k, kc, v, vc (k, kc, v, vc required), singular_threshold, tau0,
+                 min_substeps, max_substeps
+    [flight]     altitude_m, duration_s, end ("hold" | "rtl"), project_tau
+    [metrics]    settle_s, window_end_s
+    [sim]        seed, wind_ned_m_s, turbulence ("none" | "milspec" | "tustin"),
+                 turbulence_wind_m_s, turbulence_severity
+    [log]        rate_hz
+
+Any problem raises :class:`FlightConfigError` (a :class:`~missions.config.MissionConfigError`) naming
+the file, the key and the reason; the surface is built while loading, so a bad curve fails here too.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, replace
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import guidance as g
+from guidance.curves import Circle, HermiteCurve
+from guidance.ptframe import _APPENDIX_B_POINTS, PTFrameSurface
+
+from .config import FieldKind, GraphKind, MissionConfigError, _Table
+
+__all__ = [
+    "MISSIONS_DIR",
+    "EndKind",
+    "FlightConfigError",
+    "FlightMission",
+    "FormationCurve",
+    "SpreadKind",
+    "TurbulenceKind",
+    "load_flight",
+    "parse_flight",
+    "resolve_mission",
+]
+
+MISSIONS_DIR = Path(__file__).resolve().parent
+
+
+class FlightConfigError(MissionConfigError):
+    """A flight mission file is malformed; the message names the file, the key and the reason."""
+
+
+class FormationCurve(Enum):
+    # Appendix B: "obtained by fitting a circle", i.e. the Hermite fit (42) of circle samples, whose
+    # parameter speed ‖Ff'‖ ≈ 0.1 m matches the reference's; "circle" is the analytic one (τf in rad,
+    # ‖Ff'‖ = radius), see docs/missions.md for what that does to the decoupled fields
+    CIRCLE_FIT = "circle-fit"
+    CIRCLE = "circle"
+
+
+class SpreadKind(Enum):
+    EVEN = "even"  # Δ1 = 0, Δ2 spreads the team evenly along the (closed) formation curve
+    OFFSETS = "offsets"  # per-vehicle offsets d1, d2 (Δ_k[i, j] = d_k[i] - d_k[j])
+
+
+class EndKind(Enum):
+    HOLD = "hold"
+    RTL = "rtl"
+
+
+class TurbulenceKind(Enum):
+    NONE = "none"
+    MILSPEC = "milspec"
+    TUSTIN = "tustin"
+
+
+@dataclass(frozen=True)
+class FlightMission:
+    """A validated flight mission (see the module docstring for the file layout)."""
+
+    path: Path
+    name: str
+    description: str
+    # surface
+    reference: tuple[tuple[float, float, float], ...]
+    reference_name: str  # "appendix-b" or "points"
+    closed: bool
+    formation_curve: FormationCurve
+    formation_radius: float
+    formation_samples: int
+    # team
+    vehicles: int
+    graph: GraphKind
+    columns: int
+    spacing_m: float
+    heading_deg: float
+    # formation
+    spread: SpreadKind
+    d1: tuple[float, ...]
+    d2: tuple[float, ...]
+    # guidance
+    field: FieldKind
+    rate_hz: float
+    k: tuple[float, float, float]
+    kc: tuple[float, float]
+    v: tuple[float, float]
+    vc: float
+    singular_threshold: float
+    tau0: tuple[float, float]
+    min_substeps: int
+    max_substeps: int
+    # flight
+    altitude_m: float
+    duration_s: float
+    end: EndKind
+    project_tau: bool
+    # metrics: the window starts settle_s after the formation phase starts
+    settle_s: float
+    window_end_s: float | None
+    # sim
+    seed: int
+    wind_ned_m_s: tuple[float, float, float]
+    turbulence: TurbulenceKind
+    turbulence_wind_m_s: float
+    turbulence_severity: int
+    # log
+    log_rate_hz: float
+
+    # ------------------------------------------------------------------ derived
+    def build_surface(self) -> PTFrameSurface:
+        """Surface (35): the Hermite fit (42) of the reference points swept by the formation curve in
+        the PT frame's (T, N1) plane (f3 = 0), scale 1, rotation 0."""
+        ref = HermiteCurve.fit(np.asarray(self.reference, dtype=float), closed=self.closed)
+        if self.formation_curve is FormationCurve.CIRCLE:
+            form: object = Circle(self.formation_radius)
+        else:
+            om = 2.0 * np.pi * np.arange(self.formation_samples) / self.formation_samples
+            pts = np.stack([np.cos(om), np.sin(om), np.zeros_like(om)], axis=1) * self.formation_radius
+            form = HermiteCurve.fit(pts, closed=True)
+        return PTFrameSurface(ref, form, scale=1.0, rotation=0.0, theta0=0.0)  # type: ignore[arg-type]
+
+    def formation_period(self, surface: PTFrameSurface | None = None) -> float:
+        s = surface if surface is not None else self.build_surface()
+        lo, hi = s.domain_f
+        return float(hi - lo)
+
+    def build_graph(self) -> g.Graph:
+        if self.graph is GraphKind.RING:
+            return g.Graph.ring(self.vehicles)
+        if self.graph is GraphKind.DIRECTED_RING:
+            return g.Graph.ring(self.vehicles, directed=True)
+        return g.Graph.complete(self.vehicles)
+
+    def build_formation(self, surface: PTFrameSurface | None = None) -> g.Formation:
+        n = self.vehicles
+        if self.spread is SpreadKind.EVEN:
+            return g.Formation.from_offsets(np.zeros(n), self.formation_period(surface) * np.arange(n) / n)
+        return g.Formation.from_offsets(np.asarray(self.d1[:n]), np.asarray(self.d2[:n]))
+
+    def window(self) -> tuple[float, float]:
+        """The metrics window in seconds of formation flight."""
+        end = self.duration_s if self.window_end_s is None else min(self.window_end_s, self.duration_s)
+        return (self.settle_s, end)
+
+    def with_overrides(self, *, field: FieldKind | None = None, vehicles: int | None = None,
+                       duration_s: float | None = None, seed: int | None = None,
+                       wind_ned_m_s: tuple[float, float, float] | None = None) -> FlightMission:
+        """The mission with command-line overrides, validated as the file is (key ``--option``)."""
+        m = self
+        if field is not None:
+            if not isinstance(field, FieldKind):
+                raise FlightConfigError(self.path, "--field", f"expected a FieldKind, got {field!r}")
+            m = replace(m, field=field)
+        if vehicles is not None:
+            bad = isinstance(vehicles, bool) or not isinstance(vehicles, int)
+            if bad or not 1 <= vehicles <= self.vehicles:
+                raise FlightConfigError(self.path, "--vehicles",
+                                        f"must be an integer in [1, {self.vehicles}], got {vehicles!r}")
+            m = replace(m, vehicles=vehicles)  # the first N; an even spread re-spreads over N
+        if duration_s is not None:
+            if not (isinstance(duration_s, int | float) and math.isfinite(duration_s) and duration_s > 0):
+                raise FlightConfigError(self.path, "--duration", f"must be > 0, got {duration_s!r}")
+            m = replace(m, duration_s=float(duration_s))
+            if m.settle_s >= m.duration_s:
+                # a short flight keeps a window: its second half
+                m = replace(m, settle_s=0.5 * m.duration_s)
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+                raise FlightConfigError(self.path, "--seed", f"must be an integer >= 0, got {seed!r}")
+            m = replace(m, seed=seed)
+        if wind_ned_m_s is not None:
+            w = tuple(float(x) for x in wind_ned_m_s)
+            if len(w) != 3 or not all(math.isfinite(x) for x in w):
+                raise FlightConfigError(self.path, "--wind",
+                                        f"expected 3 finite numbers, got {wind_ned_m_s!r}")
+            m = replace(m, wind_ned_m_s=w)  # type: ignore[arg-type]
+        return m
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved mission as TOML-shaped tables (what :func:`parse_flight` reads back)."""
+        return {
+            "mission": {"name": self.name, "description": self.description},
+            "surface": {"reference": ("appendix-b" if self.reference_name == "appendix-b"
+                                      else [list(p) for p in self.reference]),
+                        "closed": self.closed, "formation": self.formation_curve.value,
+                        "formation_radius": self.formation_radius,
+                        "formation_samples": self.formation_samples},
+            "team": {"vehicles": self.vehicles, "graph": self.graph.value, "columns": self.columns,
+                     "spacing_m": self.spacing_m, "heading_deg": self.heading_deg},
+            "formation": ({"kind": "even"} if self.spread is SpreadKind.EVEN else
+                          {"kind": "offsets", "d1": list(self.d1[:self.vehicles]),
+                           "d2": list(self.d2[:self.vehicles])}),
+            "guidance": {"field": self.field.value, "rate_hz": self.rate_hz, "k": list(self.k),
+                         "kc": list(self.kc), "v": list(self.v), "vc": self.vc,
+                         "singular_threshold": self.singular_threshold, "tau0": list(self.tau0),
+                         "min_substeps": self.min_substeps, "max_substeps": self.max_substeps},
+            "flight": {"altitude_m": self.altitude_m, "duration_s": self.duration_s,
+                       "end": self.end.value, "project_tau": self.project_tau},
+            "metrics": {"settle_s": self.settle_s,
+                        **({} if self.window_end_s is None else {"window_end_s": self.window_end_s})},
+            "sim": {"seed": self.seed, "wind_ned_m_s": list(self.wind_ned_m_s),
+                    "turbulence": self.turbulence.value, "turbulence_wind_m_s": self.turbulence_wind_m_s,
+                    "turbulence_severity": self.turbulence_severity},
+            "log": {"rate_hz": self.log_rate_hz},
+        }
+
+
+# -- reading -------------------------------------------------------------------------------------
+
+
+def resolve_mission(name: str | Path) -> Path:
+    """A path as given, else the bundled ``missions/<name>.toml``."""
+    p = Path(name)
+    if p.exists() or p.suffix:
+        return p
+    return MISSIONS_DIR / f"{name}.toml"
+
+
+def load_flight(path: str | Path) -> FlightMission:
+    """Read and validate the flight mission at ``path``; raises :class:`FlightConfigError`."""
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            data = tomllib.load(fh)
+    except OSError as exc:
+        raise FlightConfigError(p, "(file)", f"cannot read: {exc.strerror or exc}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise FlightConfigError(p, "(syntax)", str(exc)) from exc
+    return parse_flight(data, p)
+
+
+class _T(_Table):
+    """missions.config's typed table reader, raising :class:`FlightConfigError`."""
+
+    def error(self, name: str, reason: str) -> FlightConfigError:
+        return FlightConfigError(self.path, self.key(name), reason)
+
+    def sub(self, name: str, default: object = ...) -> _T:
+        val = self.raw(name, default)
+        if not isinstance(val, dict):
+            raise self.error(name, f"must be a table, got {type(val).__name__}")
+        return _T(self.path, self.key(name), val)
+
+
+def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> FlightMission:
+    """Validate an already parsed TOML document (``path`` is used in messages only)."""
+    p = Path(path)
+    if not isinstance(data, dict):
+        raise FlightConfigError(p, "(file)", "expected TOML tables")
+    top = _T(p, "", data)
+
+    mt = top.sub("mission")
+    name = mt.string("name")
+    if not name.strip():
+        raise mt.error("name", "must not be empty")
+    description = mt.string("description", "")
+    mt.done()
+
+    st = top.sub("surface", {})
+    ref_raw = st.raw("reference", "appendix-b")
+    if ref_raw == "appendix-b":
+        reference = tuple(tuple(float(x) for x in row) for row in _APPENDIX_B_POINTS)
+        ref_name = "appendix-b"
+    else:
+        try:
+            arr = np.asarray(ref_raw, dtype=float)
+        except (TypeError, ValueError):
+            raise st.error("reference", f"expected \"appendix-b\" or a list of [x, y, z] points, "
+                           f"got {ref_raw!r}") from None
+        if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] < 2 or not np.all(np.isfinite(arr)):
+            raise st.error("reference", f"expected a list of at least two finite [x, y, z] points, "
+                           f"got shape {arr.shape}")
+        reference = tuple(tuple(float(x) for x in row) for row in arr)
+        ref_name = "points"
+    closed = st.boolean("closed", False)
+    formation_curve = st.enum("formation", FormationCurve, FormationCurve.CIRCLE_FIT)
+    radius = st.number("formation_radius", 30.0, positive=True)
+    samples = st.integer("formation_samples", 100, minimum=3)
+    st.done()
+
+    tt = top.sub("team")
+    vehicles = tt.integer("vehicles", minimum=1)
+    graph = tt.enum("graph", GraphKind, GraphKind.RING)
+    columns = tt.integer("columns", 4, minimum=1)
+    spacing = tt.number("spacing_m", 15.0, positive=True)
+    heading = tt.number("heading_deg", 0.0)
+    tt.done()
+
+    ft = top.sub("formation", {})
+    spread = ft.enum("kind", SpreadKind, SpreadKind.EVEN)
+    d1: tuple[float, ...] = ()
+    d2: tuple[float, ...] = ()
+    if spread is SpreadKind.OFFSETS:
+        d1 = ft.numbers("d1", length=vehicles)
+        d2 = ft.numbers("d2", length=vehicles)
+    ft.done()
+
+    gt = top.sub("guidance")
+    field = gt.enum("field", FieldKind, FieldKind.DNGVF)
+    rate = gt.number("rate_hz", 5.0, positive=True)
+    k = gt.numbers("k", length=3, positive=True)
+    kc = gt.numbers("kc", length=2, positive=True)
+    v = gt.numbers("v", length=2)
+    if not any(v):
+        gt.seen.add("v")
+        raise gt.error("v", "must not be all zero (the propagation term would vanish)")
+    vc = gt.number("vc", positive=True)
+    eps = gt.number("singular_threshold", 0.1, positive=True)
+    if not eps < 1:
+        raise gt.error("singular_threshold", f"must be in (0, 1), got {eps}")
+    tau0 = gt.numbers("tau0", [0.0, 0.0], length=2)
+    min_sub = gt.integer("min_substeps", 2, minimum=1)
+    max_sub = gt.integer("max_substeps", 400, minimum=1)
+    if max_sub < min_sub:
+        raise gt.error("max_substeps", f"must be >= min_substeps = {min_sub}, got {max_sub}")
+    gt.done()
+
+    fl = top.sub("flight", {})
+    altitude = fl.number("altitude_m", 80.0, positive=True)
+    duration = fl.number("duration_s", 400.0, positive=True)
+    end = fl.enum("end", EndKind, EndKind.HOLD)
+    project_tau = fl.boolean("project_tau", False)
+    fl.done()
+
+    me = top.sub("metrics", {})
+    settle = me.number("settle_s", 50.0, nonneg=True)
+    if settle >= duration:
+        raise me.error("settle_s", f"must be < flight.duration_s = {duration}, got {settle}")
+    wend: float | None = None
+    if me.has("window_end_s"):
+        wend = me.number("window_end_s", positive=True)
+        if not settle < wend:
+            raise me.error("window_end_s", f"must be > settle_s = {settle}, got {wend}")
+    me.done()
+
+    si = top.sub("sim", {})
+    seed = si.integer("seed", 0, minimum=0)
+    wind = si.numbers("wind_ned_m_s", [0.0, 0.0, 0.0], length=3)
+    turb = si.enum("turbulence", TurbulenceKind, TurbulenceKind.NONE)
+    turb_wind = si.number("turbulence_wind_m_s", 0.0, nonneg=True)
+    turb_sev = si.integer("turbulence_severity", 0, minimum=0)
+    if turb_sev > 7:
+        raise si.error("turbulence_severity", f"must be within [0, 7], got {turb_sev}")
+    si.done()
+
+    lg = top.sub("log", {})
+    log_rate = lg.number("rate_hz", 5.0, positive=True)
+    lg.done()
+    top.done()
+
+    mission = FlightMission(
+        path=p, name=name, description=description, reference=reference,  # type: ignore[arg-type]
+        reference_name=ref_name, closed=closed, formation_curve=formation_curve,
+        formation_radius=radius, formation_samples=samples, vehicles=vehicles, graph=graph,
+        columns=columns, spacing_m=spacing, heading_deg=heading, spread=spread, d1=d1, d2=d2,
+        field=field, rate_hz=rate, k=k, kc=kc, v=v, vc=vc, singular_threshold=eps,  # type: ignore[arg-type]
+        tau0=tau0, min_substeps=min_sub, max_substeps=max_sub, altitude_m=altitude,  # type: ignore[arg-type]
+        duration_s=duration, end=end, project_tau=project_tau, settle_s=settle, window_end_s=wend,
+        seed=seed, wind_ned_m_s=wind, turbulence=turb, turbulence_wind_m_s=turb_wind,  # type: ignore[arg-type]
+        turbulence_severity=turb_sev, log_rate_hz=log_rate,
+    )
+    try:
+        surface = mission.build_surface()
+    except (ValueError, TypeError) as exc:  # guidance errors subclass these
+        raise FlightConfigError(p, "surface.reference", f"cannot build the surface: {exc}") from exc
+    if spread is SpreadKind.EVEN and not surface.closed_f:
+        raise FlightConfigError(p, "formation.kind", "\"even\" needs a closed formation curve")
+    try:
+        g.make_field(field.value, surface=surface, graph=mission.build_graph(),
+                     formation=mission.build_formation(surface), k=k, kc=kc, v=v, vc=vc,
+                     singular_threshold=eps)
+    except (ValueError, TypeError) as exc:
+        raise FlightConfigError(p, "guidance", f"cannot build the field: {exc}") from exc
+    return mission
