@@ -57,6 +57,7 @@ _SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSO
             | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
             | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
 _MAX_DATAGRAMS_PER_POLL = 512  # bounds one poll's work under a flood
+_MAX_DATAGRAM_BYTES = 1400  # telemetry due at one tick shares datagrams up to this size (fits an MTU)
 
 
 class EndpointConfigError(SimError, ValueError):
@@ -330,6 +331,8 @@ class VehicleEndpoint:
         self._last_att: tuple[tuple[float, float, float, float], float, int] | None = None
         self._home_alt_msl: float | None = None
         self._hb_state: tuple[Mode, bool] | None = None
+        self._vehicle = world.vehicle(index)
+        self._batch: list[bytes] | None = None  # set while a tick collects its frames
         self._closed = False
 
     # ----------------------------------------------------------------- plumbing
@@ -379,10 +382,37 @@ class VehicleEndpoint:
         try:
             buf = msg.pack(self._mav)
             self._mav.seq = (self._mav.seq + 1) % 256
-            self._sock.sendto(buf, self._remote)
+            if self._batch is not None:
+                self._batch.append(buf)  # sent with the tick's other frames (_flush)
+            else:
+                self._sock.sendto(buf, self._remote)
             self.stats.sent += 1
         except (OSError, struct.error, mavlink.MAVError, ValueError, TypeError):
             self.stats.send_errors += 1  # e.g. nobody listening (ECONNREFUSED on loopback)
+
+    def _flush(self) -> None:
+        """Send the frames a tick collected, several per datagram (MAVLink over UDP allows it; pymavlink
+        and MAVSDK parse every frame of a datagram): one syscall and one wake-up of the client per
+        datagram instead of per message."""
+        batch, self._batch = self._batch, None
+        if not batch:
+            return
+        out: list[bytes] = []
+        size = 0
+        for buf in batch:
+            if out and size + len(buf) > _MAX_DATAGRAM_BYTES:
+                self._sendto(b"".join(out), len(out))
+                out, size = [], 0
+            out.append(buf)
+            size += len(buf)
+        self._sendto(b"".join(out), len(out))
+
+    def _sendto(self, data: bytes, frames: int) -> None:
+        try:
+            self._sock.sendto(data, self._remote)
+        except OSError:
+            self.stats.sent -= frames
+            self.stats.send_errors += frames
 
     # ----------------------------------------------------------------- receive
     def poll(self, max_datagrams: int = _MAX_DATAGRAMS_PER_POLL) -> int:
@@ -718,8 +748,9 @@ class VehicleEndpoint:
     def tick(self) -> int:
         """Send the streams due at the world's current time; returns how many messages went out."""
         now = self._now_s()
-        self._update_vtol_takeoff()
-        v = self._world.vehicle(self._i)
+        if self._vtol_takeoff:
+            self._update_vtol_takeoff()
+        v = self._vehicle
         if (v.mode, v.armed) != self._hb_state:
             # a mode change (a failsafe, too) is announced at once, not at the next 1 Hz heartbeat
             self._hb_state = (v.mode, v.armed)
@@ -732,20 +763,26 @@ class VehicleEndpoint:
         nxt = self._next
         intervals = self._intervals
         soonest = math.inf
-        for name, due in nxt.items():
-            iv = intervals[name]
-            if now + 1e-9 >= due:
-                if s is None:
-                    s = self._world.state(self._i)
-                self._send_stream(name, s)
-                sent += 1
-                # keep the phase (no drift) unless we fell behind by more than one interval
-                due = due + iv if due + iv > now else now + iv
-                nxt[name] = due
-            soonest = min(soonest, due)
-        self._next_any = soonest
-        if self._oneshots:
-            self._flush_oneshots()
+        late = now + 1e-9
+        self._batch = []
+        try:
+            for name, due in nxt.items():
+                if late >= due:
+                    if s is None:
+                        s = v.state()
+                    self._send_stream(name, s)
+                    sent += 1
+                    # keep the phase (no drift) unless we fell behind by more than one interval
+                    iv = intervals[name]
+                    due = due + iv if due + iv > now else now + iv
+                    nxt[name] = due
+                if due < soonest:
+                    soonest = due
+            self._next_any = soonest
+            if self._oneshots:
+                self._flush_oneshots()
+        finally:
+            self._flush()
         return sent
 
     def _update_vtol_takeoff(self) -> None:

@@ -289,3 +289,28 @@ def test_offboard_loss_failsafe_in_heartbeat() -> None:
         assert t_seen is not None and t_seen - t_last <= loss_t + 0.5
     finally:
         r.close()
+
+
+def test_telemetry_of_one_tick_shares_datagrams(rig: Rig) -> None:
+    rig.gcs.read()
+    sent0 = rig.ep.stats.sent
+    raw: list[bytes] = []
+    for _ in range(50):
+        rig.world.step()
+        rig.ep.poll()
+        rig.ep.tick()
+        while True:
+            try:
+                raw.append(rig.gcs.sock.recvfrom(65535)[0])
+            except BlockingIOError:
+                break
+    mav = mavlink.MAVLink(None)
+    frames = []
+    for d in raw:
+        mav.buf, mav.buf_index = bytearray(), 0
+        msgs = mav.parse_buffer(d) or []
+        assert msgs and not any(isinstance(m, mavlink.MAVLink_bad_data) for m in msgs)
+        assert len(d) <= 1400 and mav.buf_len() == 0  # whole frames only, within one MTU
+        frames.append(len(msgs))
+    assert max(frames) > 1 and sum(frames) > len(raw)  # fewer datagrams than messages
+    assert sum(frames) == rig.ep.stats.sent - sent0  # every message sent arrived
