@@ -1,0 +1,108 @@
+"""Run directories: never overwritten; an interrupted or crashed flight leaves readable logs and a
+summary marked incomplete; the .tlog framing."""
+
+from __future__ import annotations
+
+import csv
+import json
+import struct
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
+
+from missions.cli import main
+from missions.client import Stage
+from missions.flight_config import load_flight, resolve_mission
+from missions.logs import CSV_COLUMNS, RunDirExistsError, RunStatus, TlogWriter, prepare_run_dir
+from missions.runner import Runner, make_link
+
+
+def _short(n: int = 2, duration: float = 30.0):  # type: ignore[no-untyped-def]
+    return load_flight(resolve_mission("sitl_8vtol")).with_overrides(vehicles=n, duration_s=duration)
+
+
+def test_existing_dir_is_refused(tmp_path: Path) -> None:
+    d = tmp_path / "run"
+    d.mkdir()
+    (d / "keep.txt").write_text("mine")
+    with pytest.raises(RunDirExistsError, match="never overwritten"):
+        prepare_run_dir(d)
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(RunDirExistsError, match="not a directory"):
+        prepare_run_dir(f)
+    assert prepare_run_dir(tmp_path / "empty") == tmp_path / "empty"  # new, or empty, is fine
+    assert prepare_run_dir(tmp_path / "empty").is_dir()
+
+
+def test_cli_refuses_existing_dir_before_flying(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    d = tmp_path / "run"
+    d.mkdir()
+    (d / "summary.json").write_text("{}")
+    assert main(["run", "sitl_8vtol", "--out", str(d), "--quiet"]) == 1
+    assert "never overwritten" in capsys.readouterr().err
+    assert sorted(p.name for p in d.iterdir()) == ["summary.json"]
+    assert (d / "summary.json").read_text() == "{}"
+
+
+@pytest.mark.parametrize(("exc", "status"), [(KeyboardInterrupt, RunStatus.INTERRUPTED),
+                                             (RuntimeError, RunStatus.FAILED)])
+def test_interrupted_run_leaves_readable_logs(tmp_path: Path, exc: type[BaseException],
+                                              status: RunStatus) -> None:
+    m = _short()
+    out = tmp_path / "run"
+
+    def boom(t: float, stage: Stage) -> None:
+        if stage is Stage.GUIDANCE and t > 45.0:  # ~10 s into the formation phase
+            raise exc("stop here")
+
+    with pytest.raises(exc):
+        Runner(m, make_link(m), out, on_sample=boom).run()
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] is False and s["status"] == status.value
+    assert s["error"] == ("interrupted (Ctrl-C)" if exc is KeyboardInterrupt else "RuntimeError: stop here")
+    assert 40 < s["sim_time_s"] < 50 and s["formation_time_s"] > 5
+    assert s["metrics"]["avg_es"] is None  # the 15 s window start was never reached
+    assert s["metrics"]["max_bank_deg"] is not None and s["metrics"]["min_distance_m"] > 0
+    with (out / "log.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0]) == CSV_COLUMNS and 40 < float(rows[-1]["time_s"]) < 50
+    assert any(r["t_formation_s"] for r in rows)
+    for i in range(2):
+        mlog = mavutil.mavlink_connection(str(out / f"vehicle{i}.tlog"))
+        types = set()
+        while (msg := mlog.recv_match()) is not None:
+            types.add(msg.get_type())
+        assert "BAD_DATA" not in types and {"HEARTBEAT", "NAMED_VALUE_FLOAT"} <= types
+
+
+def test_summary_exists_while_flying(tmp_path: Path) -> None:
+    m = _short(duration=20.0)
+    out = tmp_path / "run"
+    seen: list[dict[str, object]] = []
+
+    def peek(t: float, stage: Stage) -> None:
+        if not seen and t > 12.0:
+            seen.append(json.loads((out / "summary.json").read_text()))
+
+    Runner(m, make_link(m), out, on_sample=peek).run()
+    assert seen[0]["complete"] is False and seen[0]["status"] == "running"
+    assert 9 < seen[0]["sim_time_s"] < 13  # rewritten every ~10 s of flight  # type: ignore[operator]
+    assert json.loads((out / "summary.json").read_text())["complete"] is True
+
+
+def test_tlog_framing(tmp_path: Path) -> None:
+    w = TlogWriter(tmp_path / "v.tlog", 3, epoch_s=1_700_000_000.0)
+    w.write(1.5, w.mav.heartbeat_encode(22, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 0))
+    w.write(2.0, w.mav.attitude_encode(2000, 0.1, 0.2, 0.3, 0, 0, 0))
+    w.close()
+    raw = (tmp_path / "v.tlog").read_bytes()
+    (stamp,) = struct.unpack(">Q", raw[:8])
+    assert stamp == 1_700_000_001_500_000 and raw[8] == 0xFD  # µs since the epoch, then MAVLink 2
+    mlog = mavutil.mavlink_connection(str(tmp_path / "v.tlog"))
+    a, b = mlog.recv_match(), mlog.recv_match()
+    assert a.get_type() == "HEARTBEAT" and a.get_srcSystem() == 3
+    assert a._timestamp == pytest.approx(1.7e9 + 1.5)
+    assert b.get_type() == "ATTITUDE" and b.roll == pytest.approx(0.1) and b.get_seq() == 1

@@ -1,0 +1,122 @@
+"""A shortened flight mission end to end, in-process: 3 vehicles, 60 s of formation after the
+transition; the logs it leaves (tlog through pymavlink, CSV columns, summary keys and metrics)."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+
+from missions.client import Stage
+from missions.config import FieldKind
+from missions.flight_config import load_flight, resolve_mission
+from missions.logs import CSV_COLUMNS, SUMMARY_KEYS, RunStatus
+from missions.runner import Progress, Runner, RunnerError, fly, make_link, parse_endpoint
+
+N, DURATION = 3, 60.0
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Progress]]:
+    m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(vehicles=N, duration_s=DURATION)
+    out = tmp_path_factory.mktemp("flight") / "dngvf"
+    seen: list[Progress] = []
+    res = fly(m, out, progress=seen.append)
+    assert res.status is RunStatus.COMPLETE
+    return out, seen
+
+
+def test_files_and_progress(run_dir: tuple[Path, list[Progress]]) -> None:
+    out, seen = run_dir
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["events.log", "log.csv", "summary.json", *(f"vehicle{i}.tlog" for i in range(N))]
+    stages = [p.stage for p in seen]
+    assert stages[0] is Stage.TAKEOFF and stages[-1] is Stage.DONE and Stage.GUIDANCE in stages
+    fr = [p.formation_fraction for p in seen if p.stage is Stage.GUIDANCE]
+    assert fr == sorted(fr) and fr[-1] == pytest.approx(1.0)
+    assert "offboard" in (out / "events.log").read_text()
+
+
+def test_tlog_parses_with_pymavlink(run_dir: tuple[Path, list[Progress]]) -> None:
+    out, _ = run_dir
+    for i in range(N):
+        mlog = mavutil.mavlink_connection(str(out / f"vehicle{i}.tlog"))
+        kinds: dict[str, int] = {}
+        stamps = []
+        names = set()
+        while (msg := mlog.recv_match()) is not None:
+            if msg.get_type() == "BAD_DATA":
+                pytest.fail(f"bad data in vehicle{i}.tlog")
+            kinds[msg.get_type()] = kinds.get(msg.get_type(), 0) + 1
+            assert msg.get_srcSystem() == i + 1
+            stamps.append(msg._timestamp)
+            if msg.get_type() == "NAMED_VALUE_FLOAT":
+                names.add(msg.name)
+        for k in ("HEARTBEAT", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "VFR_HUD",
+                  "EXTENDED_SYS_STATE", "ATTITUDE_TARGET", "NAMED_VALUE_FLOAT"):
+            assert kinds.get(k, 0) > 0, k
+        assert names == {"es", "ec1", "ec2", "tau1", "tau2"}
+        assert all(b >= a for a, b in itertools.pairwise(stamps))
+        span = stamps[-1] - stamps[0]
+        assert 90 < span < 110  # ≈ 30 s climb + transition + 60 s formation, µs timestamps as seconds
+        assert kinds["GLOBAL_POSITION_INT"] == pytest.approx(span * 5, rel=0.05)  # 5 Hz
+
+
+def test_csv_columns_and_rows(run_dir: tuple[Path, list[Progress]]) -> None:
+    out, _ = run_dir
+    with (out / "log.csv").open(newline="") as fh:
+        rd = csv.DictReader(fh)
+        assert tuple(rd.fieldnames or ()) == CSV_COLUMNS
+        rows = list(rd)
+    assert {r["vehicle"] for r in rows} == {"0", "1", "2"}
+    form = [r for r in rows if r["t_formation_s"] != ""]  # the guidance ticks
+    assert len(form) == N * round(DURATION * 5)
+    for r in form:
+        assert r["stage"] == "guidance" and r["mode"] == "OFFBOARD" and r["vtol_state"] == "FW"
+        for k in ("tau1", "tau2", "es_m", "ec1", "ec2", "vx_cmd_m_s", "roll_sp_deg", "thrust_sp", "x_m"):
+            assert math.isfinite(float(r[k])), k
+        assert float(r["x_m"]) == pytest.approx(float(r["east_m"]), abs=1e-3)  # field frame = ENU
+    t_form = [float(r["t_formation_s"]) for r in form]
+    assert min(t_form) == pytest.approx(0.2) and max(t_form) == pytest.approx(DURATION)
+    assert rows[0]["stage"] == "takeoff" and rows[0]["t_formation_s"] == ""
+
+
+def test_summary_keys_and_metrics(run_dir: tuple[Path, list[Progress]]) -> None:
+    out, _ = run_dir
+    s = json.loads((out / "summary.json").read_text())
+    assert set(SUMMARY_KEYS) <= set(s)
+    assert s["complete"] is True and s["status"] == "complete" and s["error"] is None
+    assert s["field"] == "dngvf" and s["vehicles"] == N and s["seed"] == 0 and s["link"] == "in-process"
+    assert {"numpy", "jsbsim", "pymavlink", "python"} <= set(s["packages"])
+    assert s["sim_time_s"] == pytest.approx(s["formation_start_s"] + DURATION)
+    assert 25 < s["formation_start_s"] < 45
+    assert s["wall_time_s"] > 0 and s["real_time_factor"] == pytest.approx(s["sim_time_s"] / s["wall_time_s"],
+                                                                            rel=0.05)
+    m = s["metrics"]
+    assert m["window_s"] == pytest.approx([50.0, 60.0])
+    for k in ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min_distance_m"):
+        assert isinstance(m[k], float) and math.isfinite(m[k]), k
+    assert 0 <= m["avg_es"] < 20 and 0 <= m["avg_ec1"] < 20 and 0 <= m["avg_ec2"] < 1
+    assert 0 < m["max_bank_deg"] <= 60 and 10.5 < m["min_airspeed_m_s"] < 20
+    assert 1.0 < m["min_distance_m"] <= 15.0  # on the ground they stand 15 m apart
+    assert s["mission_config"]["team"]["vehicles"] == N
+
+
+def test_runner_refuses_a_link_of_the_wrong_size(tmp_path: Path) -> None:
+    m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(vehicles=2, field=FieldKind.GVF)
+    link = make_link(m.with_overrides(vehicles=1))
+    with pytest.raises(RunnerError, match="2 vehicles, the link has 1"):
+        Runner(m, link, tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("url", ["tcp://127.0.0.1:14540", "udp://127.0.0.1", "14540", "udp://:14540"])
+def test_bad_endpoints(url: str) -> None:
+    with pytest.raises(RunnerError, match=r"udp://127\.0\.0\.1:14540"):
+        parse_endpoint(url)
+    assert parse_endpoint("udp://127.0.0.1:14550") == ("127.0.0.1", 14550)
