@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TextIO
 
 from .client import Stage
+from .cmd_sim import _wind
 from .config import FieldKind
 from .flight_config import FlightMission, load_flight, resolve_mission
 from .logs import RunStatus, prepare_run_dir
@@ -63,8 +64,8 @@ def add_flight_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, metavar="S", help="seconds of formation flight")
     p.add_argument("--vehicles", type=int, metavar="N", help="fly the mission's first N vehicles")
     p.add_argument("--seed", type=int, metavar="S", help="simulation seed (turbulence)")
-    p.add_argument("--wind", type=float, nargs=3, metavar=("VN", "VE", "VD"),
-                   help="steady wind, the air mass velocity in NED [m/s], in-process only")
+    p.add_argument("--wind", type=_wind, metavar="N,E,D",
+                   help="steady wind (air-mass velocity, NED, m/s), e.g. 3,0,0; in-process only")
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]

@@ -120,3 +120,39 @@ def test_bad_endpoints(url: str) -> None:
     with pytest.raises(RunnerError, match=r"udp://127\.0\.0\.1:14540"):
         parse_endpoint(url)
     assert parse_endpoint("udp://127.0.0.1:14550") == ("127.0.0.1", 14550)
+
+
+@pytest.mark.slow
+def test_same_command_over_mavlink_to_dngvf_sim(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    from mavlink_helpers import free_port_block
+
+    from missions.cli import main
+
+    base, speed = free_port_block(4), 8.0
+    srv = subprocess.Popen([sys.executable, "-m", "missions.cli", "sim", "--vehicles", "2",
+                            "--port", str(base), "--local-port", str(base + 2), "--speed", str(speed),
+                            "--duration", "400"],
+                           cwd=Path(__file__).resolve().parents[1], stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        assert "ready" in (srv.stdout.readline() if srv.stdout else "")
+        out = tmp_path / "udp"
+        assert main(["run", "sitl_8vtol", "--out", str(out), "--vehicles", "2", "--duration", "20", "--quiet",
+                     "--endpoint", f"udp://127.0.0.1:{base}", "--time-scale", str(speed)]) == 0
+    finally:
+        srv.terminate()
+        try:
+            srv.wait(10)
+        except subprocess.TimeoutExpired:
+            srv.kill()
+            srv.wait(5)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] and s["link"] == f"udp://127.0.0.1:{base}" and s["vehicles"] == 2
+    assert s["metrics"]["window_s"] is not None and math.isfinite(s["metrics"]["avg_es"])
+    with (out / "log.csv").open(newline="") as fh:
+        assert sum(1 for r in csv.DictReader(fh) if r["t_formation_s"]) > 2 * 80
+    mlog = mavutil.mavlink_connection(str(out / "vehicle1.tlog"))
+    assert mlog.recv_match(type="NAMED_VALUE_FLOAT") is not None
