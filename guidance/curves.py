@@ -264,6 +264,20 @@ def _unit_vector(name: str, value: object) -> np.ndarray:
     return v / n
 
 
+
+def fitted_circle(radius: float, samples: int = 100) -> HermiteCurve:
+    """Closed Hermite fit (42) of ``samples`` points of ``radius [cos ω, sin ω, 0]``.
+
+    This is how the paper's Appendix B obtains its formation curve ("fitting a circle"): τ then runs
+    at about 10 × arc length like every fitted curve, not in radians.
+    """
+    radius = positive("radius", radius)
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 3:
+        raise ParameterError(f"samples must be an integer >= 3, got {samples!r}")
+    om = 2.0 * np.pi * np.arange(samples) / samples
+    pts = radius * np.stack([np.cos(om), np.sin(om), np.zeros_like(om)], axis=1)
+    return HermiteCurve.fit(pts, closed=True)
+
 class Line:
     """Straight line ``F(τ) = origin + τ · direction`` (open, any ``τ``).
 

@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ._validation import as_float_array, positive
-from .curves import AppendixACurve, C2Profile, Circle, Curve, HermiteCurve, Line, as_profile
+from .curves import AppendixACurve, C2Profile, Circle, Curve, HermiteCurve, Line, as_profile, fitted_circle
 from .errors import GuidanceTypeError, ParameterError
 
 __all__ = ["PTFrameSurface", "appendix_a_surface", "appendix_b_surface"]
@@ -540,8 +540,8 @@ class PTFrameSurface:
         return self.f_and_jacobian(tau)[1]
 
 
-# Appendix B reference points (columns of the 3 x 9 matrix)
-_APPENDIX_B_POINTS = np.array(
+#: Appendix B reference points (the columns of the paper's 3 x 9 matrix), ENU metres
+APPENDIX_B_POINTS = np.array(
     [
         [280, 440, 800, 910, 1000, 880, 440, 320, 240],
         [80, -40, 80, 180, 560, 880, 880, 720, 480],
@@ -571,12 +571,19 @@ def appendix_a_surface(n: int = 100) -> PTFrameSurface:
     return PTFrameSurface(reference, formation, scale=1.0, rotation=0.0, theta0=0.0)
 
 
-def appendix_b_surface() -> PTFrameSurface:
-    """SITL surface of Appendix B: a strip along an open reference curve (scale 1, rotation 0).
+def appendix_b_surface(*, closed: bool = False, fitted_formation: bool = True,
+                       formation_samples: int = 100) -> PTFrameSurface:
+    """SITL surface of Appendix B: a strip along the reference curve (scale 1, rotation 0).
 
-    Reference: :meth:`HermiteCurve.fit` (eq. (42), open) of the 9 points of Appendix B;
-    ``τ_r ∈ [0, ≈ 23617.98]`` (10 × the polygon's length). Formation: ``Circle(30)`` in the frame's
-    ``(f1, f2) = (T, N1)`` plane with ``f3 = 0``; ``τ_f`` is periodic with period 2π.
+    Reference: :meth:`HermiteCurve.fit` (eq. (42)) of the 9 points of Appendix B, open as printed
+    (``τ_r ∈ [0, ≈ 23617.98]``, 10 × the polygon's length) or ``closed`` (the points ring the field).
+    Formation: the radius-30 circle ``f = [30 cos ω, 30 sin ω, 0]`` in the frame's
+    ``(f1, f2) = (T, N1)`` plane, by default "obtained by fitting a circle" as the paper says
+    (:func:`~guidance.curves.fitted_circle`, ``τ_f`` period ≈ 1885, 10 × its polygon's length);
+    with ``fitted_formation=False`` the analytic ``Circle(30)`` (``τ_f`` in radians, period 2π),
+    whose ``‖∂F/∂τ_f‖ = 30`` is 300 × the reference's and makes the decoupled term's physical part
+    (``-J Jᵀ K φ``) dominate with the paper's gains (docs/ptframe.md).
     """
-    reference = HermiteCurve.fit(_APPENDIX_B_POINTS, closed=False)
-    return PTFrameSurface(reference, Circle(30.0), scale=1.0, rotation=0.0, theta0=0.0)
+    reference = HermiteCurve.fit(APPENDIX_B_POINTS, closed=closed)
+    formation = fitted_circle(30.0, formation_samples) if fitted_formation else Circle(30.0)
+    return PTFrameSurface(reference, formation, scale=1.0, rotation=0.0, theta0=0.0)

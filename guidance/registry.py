@@ -37,7 +37,7 @@ def _entries() -> dict[str, SurfaceEntry]:
     base.update(
         {
             "ptframe-appendix-a": SurfaceEntry(appendix_a_surface, (0.0, 0.0), (28496.0, 2000.0)),
-            "ptframe-appendix-b": SurfaceEntry(appendix_b_surface, (0.0, 0.0), (23617.0, 6.28)),
+            "ptframe-appendix-b": SurfaceEntry(appendix_b_surface, (0.0, 0.0), (23617.0, 1885.0)),
             "ptframe-line-tube": SurfaceEntry(
                 lambda: PTFrameSurface(Line((0, 0, 0), (1, 1, 0.5), domain=(0.0, 10.0)),
                                        Circle(2.0)),

@@ -33,8 +33,8 @@ from typing import Any
 import numpy as np
 
 import guidance as g
-from guidance.curves import Circle, HermiteCurve
-from guidance.ptframe import _APPENDIX_B_POINTS, PTFrameSurface
+from guidance.curves import Circle, HermiteCurve, fitted_circle
+from guidance.ptframe import APPENDIX_B_POINTS, PTFrameSurface
 
 from .config import FieldKind, GraphKind, MissionConfigError, _Table
 
@@ -142,9 +142,7 @@ class FlightMission:
         if self.formation_curve is FormationCurve.CIRCLE:
             form: object = Circle(self.formation_radius)
         else:
-            om = 2.0 * np.pi * np.arange(self.formation_samples) / self.formation_samples
-            pts = np.stack([np.cos(om), np.sin(om), np.zeros_like(om)], axis=1) * self.formation_radius
-            form = HermiteCurve.fit(pts, closed=True)
+            form = fitted_circle(self.formation_radius, self.formation_samples)
         return PTFrameSurface(ref, form, scale=1.0, rotation=0.0, theta0=0.0)  # type: ignore[arg-type]
 
     def formation_period(self, surface: PTFrameSurface | None = None) -> float:
@@ -287,7 +285,7 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
     st = top.sub("surface", {})
     ref_raw = st.raw("reference", "appendix-b")
     if ref_raw == "appendix-b":
-        reference = tuple(tuple(float(x) for x in row) for row in _APPENDIX_B_POINTS)
+        reference = tuple(tuple(float(x) for x in row) for row in APPENDIX_B_POINTS)
         ref_name = "appendix-b"
     else:
         try:

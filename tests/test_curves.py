@@ -325,3 +325,21 @@ def test_profile_bad_inputs():
         C2Profile([0.0, 1.0], [1.0, 2.0])(np.zeros(2), nu=3)
     with pytest.raises(NonFiniteError):
         C2Profile([0.0, np.nan], [1.0, 2.0])
+
+
+def test_fitted_circle_passes_through_its_samples_and_closes():
+    from guidance.curves import fitted_circle
+
+    c = fitted_circle(30.0, 100)
+    knots_pts = c(c.knots[:-1])
+    np.testing.assert_allclose(np.linalg.norm(knots_pts, axis=1), 30.0, rtol=1e-12)
+    np.testing.assert_allclose(knots_pts[:, 2], 0.0, atol=1e-12)
+    per = c.domain[1] - c.domain[0]
+    t = np.linspace(0, per, 37)
+    np.testing.assert_allclose(c(t), c(t + per), atol=1e-9)
+    # between samples the cubic stays within a small fraction of the radius
+    assert np.abs(np.linalg.norm(c(np.linspace(0, per, 2001)), axis=1) - 30.0).max() < 0.01
+    with pytest.raises(ParameterError, match="samples"):
+        fitted_circle(30.0, 2)
+    with pytest.raises(ParameterError, match="radius"):
+        fitted_circle(-1.0)

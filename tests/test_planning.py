@@ -51,7 +51,7 @@ def test_bundled_mission_loads(cfg):
 
 
 def test_unplanned_strip_collides(cfg, planned):
-    base = appendix_b_surface()
+    base = appendix_b_surface(fitted_formation=False)  # τf in radians, as _dense samples
     d = {o.name: _dense(base, [o], 3000, 96).min() for o in cfg.obstacles}
     # the gate is narrower than the strip, the tower stands inside its width, the hangar under it
     assert d["gate-north"] < 0 and d["gate-south"] < 0 and d["tower"] < 0

@@ -307,7 +307,8 @@ def test_appendix_surfaces_ranges(surf_a, surf_b):
     assert surf_a.holonomy == 0.0  # planar reference
     assert not surf_b.closed_r and surf_b.closed_f
     assert surf_b.domain_r[0] == 0.0 and surf_b.domain_r[1] == pytest.approx(23617.9840768964)
-    assert surf_b.domain_f == pytest.approx((0.0, 2 * np.pi))
+    # formation "obtained by fitting a circle": Γ = 10 × the chords of the 100-gon of radius 30
+    assert surf_b.domain_f == pytest.approx((0.0, 10 * 100 * 60 * np.sin(np.pi / 100)))
     # Appendix A: N2 = ±z, the rectangle's 80 m side lies horizontally along N1
     tr = np.linspace(0, surf_a.period_r, 50)
     m = surf_a.frame(tr)
@@ -317,7 +318,8 @@ def test_appendix_surfaces_ranges(surf_a, surf_b):
     # Appendix B: the formation circle lies in the (T, N1) plane
     tb = np.linspace(0, surf_b.domain_r[1], 20)
     mb = surf_b.frame(tb)
-    off = surf_b.f(np.column_stack([tb, np.full(20, 1.0)])) - surf_b.reference(tb)
+    knot = surf_b.formation.knots[3]  # on a knot the fit passes through the circle exactly
+    off = surf_b.f(np.column_stack([tb, np.full(20, knot)])) - surf_b.reference(tb)
     np.testing.assert_allclose(np.einsum("ni,ni->n", off, mb[:, :, 2]), 0.0, atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(off, axis=1), 30.0, rtol=1e-12)
 
