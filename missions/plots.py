@@ -19,6 +19,16 @@ _COLORS = {FieldKind.GVF: "tab:red", FieldKind.DGVF: "tab:orange", FieldKind.NGV
            FieldKind.DNGVF: "tab:green"}
 
 
+def _save(fig: object, path: Path, ax: object = None, title: str = "") -> Path:
+    """Title (if any), tight layout, write the PNG and free the figure."""
+    if title and ax is not None:
+        ax.set_title(title)  # type: ignore[attr-defined]
+    fig.tight_layout()  # type: ignore[attr-defined]
+    fig.savefig(path, dpi=110)  # type: ignore[attr-defined]
+    plt.close(fig)  # type: ignore[arg-type]
+    return path
+
+
 def _label(kind: FieldKind) -> str:
     return kind.value.upper()
 
@@ -48,10 +58,7 @@ def errors_vs_time(runs: Mapping[FieldKind, MethodRun], path: Path, title: str =
     axes[-1].set_xlabel("t [s]")
     if title:
         axes[0].set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def interaction_ratio(runs: Mapping[FieldKind, MethodRun], path: Path, title: str = "") -> Path:
@@ -67,12 +74,7 @@ def interaction_ratio(runs: Mapping[FieldKind, MethodRun], path: Path, title: st
     ax.set_ylabel("r_n^c")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    if title:
-        ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, ax, title)
 
 
 def _surface_mesh(surface: object, tau_box: tuple[tuple[float, float], tuple[float, float]],
@@ -113,12 +115,7 @@ def trajectories(run: MethodRun, surface: object, path: Path, title: str = "",
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_zlabel("z [m]")
-    if title:
-        ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, ax, title)
 
 
 def formation_snapshots(run: MethodRun, surface: object, path: Path, instants: Sequence[float],
@@ -143,10 +140,7 @@ def formation_snapshots(run: MethodRun, surface: object, path: Path, instants: S
         ax.set_axis_off()
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def formation_virtual(runs: Mapping[FieldKind, MethodRun], path: Path, instant: float,
@@ -167,10 +161,7 @@ def formation_virtual(runs: Mapping[FieldKind, MethodRun], path: Path, instant: 
         ax.set_aspect("equal", adjustable="datalim")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def reference_points(runs: Mapping[FieldKind, MethodRun], path: Path, title: str = "") -> Path:
@@ -197,7 +188,4 @@ def reference_points(runs: Mapping[FieldKind, MethodRun], path: Path, title: str
         axes[-1, col].set_xlabel("t [s]")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
