@@ -20,7 +20,7 @@ from .cmd_sim import _wind
 from .config import FieldKind
 from .flight_config import FlightMission, load_flight, resolve_mission
 from .logs import RunStatus, prepare_run_dir
-from .runner import Progress, RunResult, fly, parse_endpoint
+from .runner import Progress, RunResult, fly, parse_endpoint, plan_flight
 
 INCOMPLETE = 3
 INTERRUPTED = 130
@@ -105,11 +105,15 @@ def report(res: RunResult, stream: TextIO | None = None) -> None:
 
     w = m.get("window_s")
     win = f"{w[0]:.0f}–{w[1]:.0f} s of formation flight" if w else "not reached"
+    obst = ""
+    if "min_obstacle_distance_m" in m:  # only missions with obstacles report it
+        per = ", ".join(f(min(d.values(), default=None), ".2f") for d in m["obstacle_distances_m"])
+        obst = f"  min obstacle distance {f(m['min_obstacle_distance_m'], '.2f')} m (per vehicle: {per})\n"
     print(f"{s['mission']} · {s['field'].upper()} · {s['vehicles']} vehicles · {s['status']}\n"
           f"  avg‖e_s‖ {f(m['avg_es'], '.3f')} m   avg|e_c1| {f(m['avg_ec1'], '.4f')}   "
           f"avg|e_c2| {f(m['avg_ec2'], '.4f')}   (window {win})\n"
           f"  max bank {f(m['max_bank_deg'], '.1f')}°   min airspeed {f(m['min_airspeed_m_s'], '.1f')} m/s   "
-          f"min distance {f(m['min_distance_m'], '.1f')} m\n"
+          f"min distance {f(m['min_distance_m'], '.1f')} m\n{obst}"
           f"  sim {s['sim_time_s']:.1f} s in {s['wall_time_s']:.1f} s wall "
           f"(real-time factor {f(s['real_time_factor'], '.1f')})   logs: {res.out_dir}", file=out)
 
@@ -122,6 +126,13 @@ def run_run(args: argparse.Namespace) -> int:
             raise ValueError("--wind applies to in-process flights only (the endpoint owns its air)")
     if not (math.isfinite(args.time_scale) and args.time_scale > 0):
         raise ValueError(f"--time-scale must be > 0, got {args.time_scale}")
+    planned = plan_flight(mission)  # with obstacles: plan first, refuse an unclear plan (exit 1)
+    if planned is not None and not args.quiet:
+        r = planned.result
+        print(f"planned {len(mission.obstacles)} obstacles: {r.iterations} iterations, min clearance "
+              f"{r.initial_min_clearance_m:.2f} -> {r.min_clearance_m:.2f} m (flown strip "
+              f"{planned.flown_min_clearance_m:.2f} m), d_safe {r.d_safe:g} m, {r.wall_s:.1f} s",
+              file=sys.stderr)
     prepare_run_dir(args.out)
     bar = None if args.quiet else ProgressBar(mission.field.value)
     try:

@@ -166,7 +166,7 @@ def _color(run: RunRecord, k: int) -> str:
 
 def _strip(mission: FlightMission, n_r: int = 600) -> tuple[np.ndarray, np.ndarray, np.ndarray, object]:
     """Reference line and the strip's two edges (τf at a quarter and three quarters of its period)."""
-    s = mission.build_surface()
+    s = mission.flown_surface()  # the planned strip for a mission with obstacles
     lo, hi = s.domain_r
     tr = np.linspace(lo, hi, n_r)
     f_lo, f_hi = s.domain_f

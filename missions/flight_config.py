@@ -16,6 +16,9 @@ Layout (every key with its default in ``docs/missions.md``)::
     [sim]        seed, wind_ned_m_s, turbulence ("none" | "milspec" | "tustin"),
                  turbulence_wind_m_s, turbulence_severity
     [log]        rate_hz
+    [planning], [[obstacle]]   optional: plan the strip around obstacles (Remark 5) before flying;
+                 read by missions/plan_config.py (docs/planning.md). planning.reference, closed and
+                 formation_radius must describe [surface]'s strip: the surface flown is the one planned.
 
 Any problem raises :class:`FlightConfigError` (a :class:`~missions.config.MissionConfigError`) naming
 the file, the key and the reason; the surface is built while loading, so a bad curve fails here too.
@@ -23,6 +26,7 @@ the file, the key and the reason; the surface is built while loading, so a bad c
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, replace
@@ -34,9 +38,12 @@ import numpy as np
 
 import guidance as g
 from guidance.curves import Circle, HermiteCurve, fitted_circle
+from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
+from guidance.planning import PlanResult, plan_surface, surface_clearance
 from guidance.ptframe import APPENDIX_B_POINTS, PTFrameSurface
 
 from .config import FieldKind, GraphKind, MissionConfigError, _Table
+from .plan_config import PlanConfig, PlanConfigError, parse_plan
 
 __all__ = [
     "MISSIONS_DIR",
@@ -44,6 +51,7 @@ __all__ = [
     "FlightConfigError",
     "FlightMission",
     "FormationCurve",
+    "PlannedFlight",
     "SpreadKind",
     "TurbulenceKind",
     "load_flight",
@@ -80,6 +88,30 @@ class TurbulenceKind(Enum):
     NONE = "none"
     MILSPEC = "milspec"
     TUSTIN = "tustin"
+
+
+@dataclass(frozen=True)
+class PlannedFlight:
+    """The planned strip as flown.
+
+    ``result`` is the planner's (on the analytic ``Circle(formation_radius)``); ``surface`` sweeps
+    the mission's formation curve (the fitted circle: same geometry, τf in its own units) with the
+    planner's reference, ``k(τr)``, ``β(τr)`` and θ0, the profiles being functions of τr only.
+    ``flown_min_clearance_m`` is that surface's least clearance on a grid twice the planner's
+    density in τr and τf (the fitted circle differs from the analytic one by millimetres).
+    """
+
+    result: PlanResult
+    surface: PTFrameSurface
+    flown_min_clearance_m: float
+
+    def to_dict(self) -> dict[str, Any]:
+        r = self.result
+        return {"clear": bool(r.clear), "status": r.status, "message": r.message, "d_safe": r.d_safe,
+                "iterations": r.iterations, "planned_knots": len(r.planned_knots),
+                "initial_min_clearance_m": r.initial_min_clearance_m,
+                "min_clearance_m": r.min_clearance_m,
+                "flown_min_clearance_m": self.flown_min_clearance_m, "wall_s": r.wall_s}
 
 
 @dataclass(frozen=True)
@@ -133,6 +165,12 @@ class FlightMission:
     turbulence_severity: int
     # log
     log_rate_hz: float
+    # [planning] and [[obstacle]] (None without them): the strip is planned before flying
+    plan: PlanConfig | None = None
+
+    @property
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        return () if self.plan is None else self.plan.obstacles
 
     # ------------------------------------------------------------------ derived
     def build_surface(self) -> PTFrameSurface:
@@ -144,6 +182,17 @@ class FlightMission:
         else:
             form = fitted_circle(self.formation_radius, self.formation_samples)
         return PTFrameSurface(ref, form, scale=1.0, rotation=0.0, theta0=0.0)  # type: ignore[arg-type]
+
+    def planned(self) -> PlannedFlight | None:
+        """The planned strip (computed once per mission and cached), None without [planning]."""
+        if self.plan is None:
+            return None
+        return _plan_flight(self.plan, self.formation_curve, self.formation_radius, self.formation_samples)
+
+    def flown_surface(self) -> PTFrameSurface:
+        """The surface the vehicles fly: the planned one with [planning], else :meth:`build_surface`."""
+        p = self.planned()
+        return self.build_surface() if p is None else p.surface
 
     def formation_period(self, surface: PTFrameSurface | None = None) -> float:
         s = surface if surface is not None else self.build_surface()
@@ -228,7 +277,72 @@ class FlightMission:
                     "turbulence": self.turbulence.value, "turbulence_wind_m_s": self.turbulence_wind_m_s,
                     "turbulence_severity": self.turbulence_severity},
             "log": {"rate_hz": self.log_rate_hz},
+            **({} if self.plan is None else _plan_tables(self.plan)),
         }
+
+
+@functools.lru_cache(maxsize=8)  # planning takes ~1 s; runner, summary and plots share one plan
+def _plan_flight(plan: PlanConfig, curve: FormationCurve, radius: float, samples: int) -> PlannedFlight:
+    st = plan.settings
+    ref = plan.build_reference()
+    res = plan_surface(ref, plan.build_formation(), plan.obstacles, st)
+    form: object = Circle(radius) if curve is FormationCurve.CIRCLE else fitted_circle(radius, samples)
+    surface = PTFrameSurface(ref, form, scale=res.scale, rotation=res.rotation,  # type: ignore[arg-type]
+                             theta0=st.theta0, k_min=st.k_min)
+    flown = math.inf
+    if plan.obstacles:
+        a, b = surface.domain_r
+        fa, fb = surface.domain_f
+        tr = np.linspace(a, b, 2 * res.n_tau_r, endpoint=not surface.closed_r)
+        tf = np.linspace(fa, fb, 2 * res.n_tau_f, endpoint=not surface.closed_f)
+        flown = float(surface_clearance(surface, plan.obstacles, tr, tf).min())
+    return PlannedFlight(res, surface, flown)
+
+
+def _plan_tables(plan: PlanConfig) -> dict[str, Any]:
+    """[planning] and [[obstacle]] as TOML-shaped tables (what :func:`parse_plan` reads back)."""
+    st = plan.settings
+    planning = {"reference": [list(p) for p in plan.reference_points], "closed": plan.closed,
+                "formation_radius": plan.formation_radius, "d_safe": st.d_safe, "k_min": st.k_min,
+                "k_max": st.k_max, "beta_max_deg": math.degrees(st.beta_max), "spacing_m": st.spacing_m,
+                "n_tau_f": st.n_tau_f, "transition_m": st.transition_m, "window_m": st.window_m,
+                "margin_m": st.margin_m, "k_slack": st.k_slack, "max_iterations": st.max_iterations,
+                "theta0_deg": math.degrees(st.theta0)}
+    obstacles: list[dict[str, Any]] = []
+    for o in plan.obstacles:
+        if isinstance(o, Sphere):
+            obstacles.append({"kind": "sphere", "name": o.name, "center": list(o.center), "radius": o.radius})
+        elif isinstance(o, VerticalCylinder):
+            obstacles.append({"kind": "cylinder", "name": o.name, "center": list(o.center_xy),
+                              "radius": o.radius, "z_max": o.z_max, "z_min": o.z_min})
+        elif isinstance(o, Box):
+            obstacles.append({"kind": "box", "name": o.name, "lo": list(o.lo), "hi": list(o.hi)})
+    return {"planning": planning, "obstacle": obstacles}
+
+
+def _parse_planning(data: dict[str, Any], p: Path, reference: tuple[tuple[float, float, float], ...],
+                    closed: bool, radius: float) -> PlanConfig | None:
+    """The optional [planning]/[[obstacle]] tables, read by missions/plan_config.py; they must plan
+    the strip of [surface] (same points, closure and radius), else the plan would not be what flies."""
+    if "planning" not in data and "obstacle" not in data:
+        return None
+    sub = {k: data[k] for k in ("mission", "planning", "obstacle") if k in data}
+    try:
+        plan = parse_plan(sub, p)
+    except PlanConfigError as exc:  # one error type for flight files, same file/key/reason
+        raise FlightConfigError(p, exc.key, exc.reason) from None
+    pts = np.asarray(plan.reference_points)
+    if pts.shape != np.asarray(reference).shape or not np.allclose(pts, reference, rtol=0.0, atol=1e-9):
+        raise FlightConfigError(p, "planning.reference", "must be surface.reference's points (the surface "
+                                "flown is the one planned); write them as a list of [x, y, z]")
+    if plan.closed != closed:
+        raise FlightConfigError(p, "planning.closed", f"must equal surface.closed = {str(closed).lower()} "
+                                "(the surface flown is the one planned)")
+    if plan.formation_radius != radius:
+        raise FlightConfigError(p, "planning.formation_radius",
+                                f"must equal surface.formation_radius = {radius:g}, got "
+                                f"{plan.formation_radius:g}")
+    return plan
 
 
 # -- reading -------------------------------------------------------------------------------------
@@ -372,7 +486,9 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
     lg = top.sub("log", {})
     log_rate = lg.number("rate_hz", 5.0, positive=True)
     lg.done()
+    top.seen.update(("planning", "obstacle"))  # read by _parse_planning below
     top.done()
+    plan = _parse_planning(data, p, reference, closed, radius)  # type: ignore[arg-type]
 
     mission = FlightMission(
         path=p, name=name, description=description, reference=reference,  # type: ignore[arg-type]
@@ -383,7 +499,7 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
         tau0=tau0, min_substeps=min_sub, max_substeps=max_sub, altitude_m=altitude,  # type: ignore[arg-type]
         duration_s=duration, end=end, project_tau=project_tau, settle_s=settle, window_end_s=wend,
         seed=seed, wind_ned_m_s=wind, turbulence=turb, turbulence_wind_m_s=turb_wind,  # type: ignore[arg-type]
-        turbulence_severity=turb_sev, log_rate_hz=log_rate,
+        turbulence_severity=turb_sev, log_rate_hz=log_rate, plan=plan,
     )
     try:
         surface = mission.build_surface()

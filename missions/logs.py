@@ -32,6 +32,7 @@ from typing import Any, TextIO
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from guidance.obstacles import Obstacle, signed_distances
 from missions.link import Telemetry
 from sim.endpoint import MAV_TYPE_VTOL_STANDARD, Px4Mode, px4_mode_of
 
@@ -177,9 +178,13 @@ class Metrics:
     min_distance_time_s: float | None
     min_distance_pair: tuple[int, int] | None
     min_distance_formation_m: float | None
+    # with obstacles only: per vehicle, per obstacle the least signed distance (None: no telemetry)
+    obstacle_names: tuple[str, ...] = ()
+    obstacle_distances_m: tuple[tuple[float | None, ...], ...] = ()
+    min_obstacle: tuple[float, int, str, float] | None = None  # distance, vehicle, obstacle, time
 
     def to_dict(self, window_asked: tuple[float, float]) -> dict[str, Any]:
-        return {
+        out = {
             "avg_es": self.avg_es, "avg_ec1": self.avg_ec1, "avg_ec2": self.avg_ec2,
             "window_s": list(self.window_s) if self.window_s is not None else None,
             "window_asked_s": list(window_asked),
@@ -193,10 +198,30 @@ class Metrics:
             "min_distance_over": "whole flight (min_distance_m) and formation phase, CG to CG, sampled "
                                  "from telemetry at every log sample",
         }
+        if self.obstacle_names:
+            mo = self.min_obstacle
+            out.update({
+                "min_obstacle_distance_m": mo[0] if mo else None,
+                "min_obstacle_vehicle": mo[1] if mo else None,
+                "min_obstacle_name": mo[2] if mo else None,
+                "min_obstacle_time_s": mo[3] if mo else None,
+                "obstacle_distances_m": [dict(zip(self.obstacle_names, row, strict=True))
+                                         for row in self.obstacle_distances_m],
+                "obstacle_distance_over": "whole flight: signed distance (negative inside) of each "
+                                          "vehicle's CG to each obstacle, from telemetry at every log "
+                                          "sample and 8 points of the chord from the previous sample",
+            })
+        return out
 
 
 class _MetricsAccumulator:
-    def __init__(self) -> None:
+    _CHORD = np.linspace(0.0, 1.0, 9)[1:]  # points of the chord since a vehicle's previous sample
+
+    def __init__(self, n: int = 0, obstacles: Sequence[Obstacle] = ()) -> None:
+        self.obstacles = tuple(obstacles)
+        self.obs_min = np.full((n, len(self.obstacles)), np.inf)
+        self.obs_last: list[np.ndarray | None] = [None] * n
+        self.min_obs: tuple[float, int, str, float] | None = None
         self.t: list[float] = []
         self.es: list[float] = []
         self.ec: list[tuple[float, float]] = []
@@ -232,6 +257,27 @@ class _MetricsAccumulator:
         if formation:
             self.min_dist_form = min(self.min_dist_form, dmin)
 
+    def obstacle_distances(self, time_s: float, tels: Sequence[Telemetry | None]) -> None:
+        """Least signed distance per vehicle and obstacle; between two samples along the chord (a
+        0.2 s chord at 15 m/s strays ~5 cm from a 23 m-radius turn), so a pass between log samples
+        is not missed (the distance is 1-Lipschitz: unsampled it could hide 1.5 m)."""
+        if not self.obstacles:
+            return
+        for i, tel in enumerate(tels):
+            if tel is None:
+                self.obs_last[i] = None  # no chord across a telemetry gap
+                continue
+            n, e, d = tel.position_ned_m
+            p = np.array([e, n, -d])  # NED → the mission's ENU frame, where the obstacles are
+            last = self.obs_last[i]
+            pts = p[None, :] if last is None else last + self._CHORD[:, None] * (p - last)
+            self.obs_last[i] = p
+            dmin = signed_distances(self.obstacles, pts).min(axis=1)
+            np.minimum(self.obs_min[i], dmin, out=self.obs_min[i])
+            j = int(np.argmin(dmin))
+            if self.min_obs is None or dmin[j] < self.min_obs[0]:
+                self.min_obs = (float(dmin[j]), i, self.obstacles[j].name, time_s)
+
     def result(self, window: tuple[float, float]) -> Metrics:
         def fin(x: float) -> float | None:
             return float(x) if math.isfinite(x) else None
@@ -254,7 +300,9 @@ class _MetricsAccumulator:
                 avg_es, avg_ec1, avg_ec2 = avg(es), avg(ec[:, 0]), avg(ec[:, 1])
                 win = (float(ts[0]), float(ts[-1]))
         return Metrics(win, avg_es, avg_ec1, avg_ec2, fin(self.max_bank), fin(self.min_airspeed),
-                       fin(self.min_dist), fin(self.min_dist_t), self.min_pair, fin(self.min_dist_form))
+                       fin(self.min_dist), fin(self.min_dist_t), self.min_pair, fin(self.min_dist_form),
+                       tuple(o.name for o in self.obstacles),
+                       tuple(tuple(fin(x) for x in row) for row in self.obs_min), self.min_obs)
 
 
 # -- the run log ---------------------------------------------------------------------------------
@@ -268,7 +316,8 @@ class FlightLog:
     """Every file of one run in ``out_dir`` (which :func:`prepare_run_dir` must accept)."""
 
     def __init__(self, out_dir: Path | str, *, n: int, header: dict[str, Any],
-                 window: tuple[float, float], origin_alt_m: float = 0.0) -> None:
+                 window: tuple[float, float], origin_alt_m: float = 0.0,
+                 obstacles: Sequence[Obstacle] = ()) -> None:
         self.dir = prepare_run_dir(out_dir)
         self.n = n
         self._header = dict(header)
@@ -281,7 +330,7 @@ class FlightLog:
         self._csv = csv.writer(self._csv_fh)
         self._csv.writerow(CSV_COLUMNS)
         self._events: TextIO = (self.dir / "events.log").open("w", encoding="utf-8")
-        self._acc = _MetricsAccumulator()
+        self._acc = _MetricsAccumulator(n, obstacles)
         self._hb_next = [0.0] * n
         self._sim_time = 0.0
         self._formation_start: float | None = None
@@ -319,6 +368,7 @@ class FlightLog:
             present = [tels[i] for i in ticks if tels[i] is not None]
             self._acc.tick(t_form, list(ticks.values()), present)  # type: ignore[arg-type]
         self._acc.distances(time_s, tels, ticks is not None)
+        self._acc.obstacle_distances(time_s, tels)
         for i, (tel, sp) in enumerate(zip(tels, setpoints, strict=True)):
             if tel is None:
                 continue

@@ -27,18 +27,22 @@ from missions.client import (
     MissionPlan,
     Stage,
 )
-from missions.flight_config import EndKind, FlightMission, TurbulenceKind
+from missions.flight_config import EndKind, FlightMission, PlannedFlight, TurbulenceKind
 from missions.link import InProcessLink, Link, LinkAck, MavlinkLink, Telemetry
 from missions.logs import FlightLog, RunStatus, Setpoint, TickSample, prepare_run_dir
 from sim.vehicle import Mode
 from sim.world import Placement, Turbulence, World, WorldConfig
 
-__all__ = ["Progress", "RunResult", "Runner", "RunnerError", "make_link", "make_plan", "make_world",
-           "parse_endpoint"]
+__all__ = ["PlanNotClearError", "Progress", "RunResult", "Runner", "RunnerError", "make_link", "make_plan",
+           "make_world", "parse_endpoint", "plan_flight"]
 
 
 class RunnerError(ValueError):
     """A run was set up with invalid arguments (endpoint, link size)."""
+
+
+class PlanNotClearError(RunnerError):
+    """The mission's obstacles are not cleared by the planned strip: nothing is flown."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,8 +64,24 @@ class RunResult:
 # -- building ------------------------------------------------------------------------------------
 
 
+def plan_flight(mission: FlightMission) -> PlannedFlight | None:
+    """Plan the strip of a mission with [planning] (None without); refuse one that is not clear."""
+    planned = mission.planned()
+    if planned is None:
+        return None
+    r = planned.result
+    if not r.clear:
+        still = "; ".join(f"{c.obstacle} {c.clearance_m:.2f} m at τr {c.tau_r_min:.0f}–{c.tau_r_max:.0f}"
+                          for c in r.collisions)
+        raise PlanNotClearError(f"{mission.path}: the planned surface does not clear the obstacles by "
+                                f"d_safe = {r.d_safe:g} m ({r.status}: {r.message})"
+                                + (f"; still colliding: {still}" if still else "")
+                                + "; not flying (see dngvf plan)")
+    return planned
+
+
 def make_plan(mission: FlightMission) -> MissionPlan:
-    surface = mission.build_surface()
+    surface = mission.flown_surface()  # the planned strip when the mission has obstacles
     spec = GuidanceSpec(surface=surface, graph=mission.build_graph(),
                         formation=mission.build_formation(surface), name=mission.field.value,
                         k=mission.k, kc=mission.kc, v=mission.v, vc=mission.vc,
@@ -200,18 +220,23 @@ class Runner:
         self.link_name = link_name or type(link).__name__
         self._progress = progress
         self._on_sample = on_sample  # test hook: called after every sample
+        self.planned = plan_flight(mission)  # raises before anything flies if not clear
         self.plan = make_plan(mission)
 
     def _header(self) -> dict[str, Any]:
         m = self.mission
-        return {"mission": m.name, "mission_file": str(m.path), "field": m.field.value, "seed": m.seed,
+        head = {"mission": m.name, "mission_file": str(m.path), "field": m.field.value, "seed": m.seed,
                 "vehicles": m.vehicles, "link": self.link_name, "mission_config": m.to_dict()}
+        if self.planned is not None:
+            head["plan"] = self.planned.to_dict()
+        return head
 
     def run(self) -> RunResult:
         """Fly the whole mission. Ctrl-C or an exception closes the logs (summary ``complete: false``)
         and propagates."""
         m = self.mission
-        log = FlightLog(self.out_dir, n=m.vehicles, header=self._header(), window=m.window())
+        log = FlightLog(self.out_dir, n=m.vehicles, header=self._header(), window=m.window(),
+                        obstacles=m.obstacles)
         rec = _RecordingLink(self.link, 1.0 / m.log_rate_hz, lambda t: None)
         client = MissionClient(rec, self.plan, log=log.event, on_tick=lambda tk: self._tick(log, rec, tk))
         t_guidance: list[float] = []
@@ -273,6 +298,7 @@ def fly(mission: FlightMission, out_dir: Path | str, *, endpoint: str | None = N
     """Build the link for ``endpoint`` (in-process when None), fly, close the link."""
     if endpoint is not None:
         parse_endpoint(endpoint)
+    plan_flight(mission)  # plan (cached) and refuse before the run directory exists
     prepare_run_dir(out_dir)  # refuse before anything flies
     link = make_link(mission, endpoint, time_scale=time_scale)
     try:
