@@ -3,32 +3,74 @@
 from __future__ import annotations
 
 import argparse
+import math
 import signal
+import socket
 import sys
+from collections.abc import Callable, Sequence
 from dataclasses import fields
+from typing import NoReturn
 
 from sim.endpoint import StreamRates
 from sim.server import ServerConfig, SimServer
 from sim.world import WorldConfig
 
+MAX_WIND_M_S = 100.0  # a bound on each --wind component: beyond it the number is a typo, not weather
+
 
 def _wind(text: str) -> tuple[float, float, float]:
+    bad = f"must be NORTH,EAST,DOWN in m/s (each finite, |x| <= {MAX_WIND_M_S:g}), got {text!r}"
     try:
         parts = tuple(float(x) for x in text.replace(" ", "").split(","))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--wind must be NORTH,EAST,DOWN in m/s, got {text!r}") from None
-    if len(parts) != 3:
-        raise argparse.ArgumentTypeError(f"--wind must be NORTH,EAST,DOWN in m/s, got {text!r}")
+        raise argparse.ArgumentTypeError(bad) from None
+    if len(parts) != 3 or not all(math.isfinite(x) and abs(x) <= MAX_WIND_M_S for x in parts):
+        raise argparse.ArgumentTypeError(bad)
     return parts  # type: ignore[return-value]
+
+
+def _int_in(lo: int, hi: int) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            v = lo - 1
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"must be an integer in [{lo}, {hi}], got {text!r}")
+        return v
+
+    return parse
+
+
+def _positive(hi: float = math.inf) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not (math.isfinite(v) and 0.0 < v <= hi):
+            within = "a finite number > 0" if math.isinf(hi) else f"a number in (0, {hi:g}]"
+            raise argparse.ArgumentTypeError(f"must be {within}, got {text!r}")
+        return v
+
+    return parse
+
+
+def _host(text: str) -> str:
+    try:
+        socket.getaddrinfo(text, None, socket.AF_INET, socket.SOCK_DGRAM)
+    except (OSError, UnicodeError):
+        raise argparse.ArgumentTypeError(f"must be an IPv4 address or host name, got {text!r}") from None
+    return text
 
 
 def _key(text: str) -> bytes:
     try:
         key = bytes.fromhex(text)
     except ValueError:
-        raise argparse.ArgumentTypeError("--signing-key must be 64 hex digits (32 bytes)") from None
+        raise argparse.ArgumentTypeError("must be 64 hex digits (32 bytes)") from None
     if len(key) != 32:
-        raise argparse.ArgumentTypeError("--signing-key must be 64 hex digits (32 bytes)")
+        raise argparse.ArgumentTypeError("must be 64 hex digits (32 bytes)")
     return key
 
 
@@ -37,12 +79,29 @@ def _rate(text: str) -> tuple[str, float]:
     name, _, hz = text.partition("=")
     name = name.strip().lower()
     if name not in names:
-        raise argparse.ArgumentTypeError(f"--rate NAME=HZ: unknown stream {name!r}; "
+        raise argparse.ArgumentTypeError(f"NAME=HZ: unknown stream {name!r}; "
                                          f"one of {', '.join(names)}")
     try:
-        return name, float(hz)
+        v = float(hz)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--rate NAME=HZ: {hz!r} is not a number") from None
+        v = math.nan
+    if not (math.isfinite(v) and 0.0 <= v <= 1000.0):
+        raise argparse.ArgumentTypeError(f"NAME=HZ: HZ must be a number in [0, 1000], got {hz!r}")
+    return name, v
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """Bad flags end with one line naming the flag (and the help to read), not the usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+    def parse_known_args(self, args: Sequence[str] | None = None,  # type: ignore[override]
+                         namespace: argparse.Namespace | None = None) -> tuple[argparse.Namespace, list[str]]:
+        ns, extra = super().parse_known_args(args, namespace)
+        if extra:
+            self.error(f"unrecognized arguments: {' '.join(extra)}")
+        return ns, extra
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -50,25 +109,43 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                        description="Serve N simulated VTOL quadplanes; vehicle i has system id i+1 and "
                                    "sends from BIND:(LOCAL_PORT+i) to REMOTE:(PORT+i), answering whoever "
                                    "talks to it.")
-    p.add_argument("--vehicles", type=int, default=1, help="number of vehicles (default 1)")
-    p.add_argument("--port", type=int, default=14540, help="client port of vehicle 0 (default 14540)")
-    p.add_argument("--local-port", type=int, default=14580, help="local port of vehicle 0 (default 14580)")
-    p.add_argument("--bind", default="127.0.0.1", help="address the endpoints bind (default 127.0.0.1)")
-    p.add_argument("--remote", default="127.0.0.1", help="address telemetry goes to before anyone talks")
-    p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per real second (default 1)")
-    p.add_argument("--seed", type=int, default=0, help="world seed (turbulence)")
+    p.__class__ = _OneLineParser  # this subcommand's parser only (add_parser builds the parent's class)
+    p.add_argument("--vehicles", type=_int_in(1, 255), default=1,
+                   help="number of vehicles, 1..255 (system ids 1..N; default 1)")
+    p.add_argument("--port", type=_int_in(1, 65535), default=14540,
+                   help="client port of vehicle 0 (default 14540)")
+    p.add_argument("--local-port", type=_int_in(1, 65535), default=14580,
+                   help="local port of vehicle 0 (default 14580)")
+    p.add_argument("--bind", type=_host, default="127.0.0.1",
+                   help="address the endpoints bind (default 127.0.0.1)")
+    p.add_argument("--remote", type=_host, default="127.0.0.1",
+                   help="address telemetry goes to before anyone talks (default 127.0.0.1)")
+    p.add_argument("--speed", type=_positive(1000.0), default=1.0,
+                   help="simulated seconds per real second, in (0, 1000] (default 1)")
+    p.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=0,
+                   help="world seed (turbulence), 0..2^32-1 (default 0)")
     p.add_argument("--wind", type=_wind, default=(0.0, 0.0, 0.0), metavar="N,E,D",
-                   help="steady wind (air-mass velocity, NED, m/s), e.g. 3,0,0")
-    p.add_argument("--spacing", type=float, default=10.0, help="vehicles start this far apart along east (m)")
+                   help=f"steady wind (air-mass velocity, NED, m/s, |each| <= {MAX_WIND_M_S:g}), e.g. 3,0,0")
+    p.add_argument("--spacing", type=_positive(), default=10.0,
+                   help="vehicles start this far apart along east (m, default 10)")
     p.add_argument("--rate", type=_rate, action="append", default=[], metavar="NAME=HZ",
                    help="telemetry rate override (simulated Hz), e.g. attitude=50; repeatable")
     p.add_argument("--signing-key", type=_key, default=None, metavar="HEX",
                    help="MAVLink 2 signing key (64 hex digits); unsigned packets are then rejected")
-    p.add_argument("--duration", type=float, default=None, help="stop after this much simulated time (s)")
+    p.add_argument("--duration", type=_positive(), default=None,
+                   help="stop after this much simulated time (s; default: until interrupted)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    n = args.vehicles
+    for flag, base in (("--port", args.port), ("--local-port", args.local_port)):
+        if base + n - 1 > 65535:
+            raise ValueError(f"{flag} {base} leaves no room for {n} vehicles (ports {base}..{base + n - 1})")
+    lo, hi = sorted((args.port, args.local_port))
+    if hi < lo + n:
+        raise ValueError(f"--port {args.port} and --local-port {args.local_port} overlap for {n} vehicles "
+                         f"(each needs {n} consecutive ports)")
     rates = StreamRates(**dict(args.rate))  # unnamed streams keep their defaults
     cfg = ServerConfig(world=WorldConfig(n_vehicles=args.vehicles, spacing_m=args.spacing, seed=args.seed,
                                          wind_ned_m_s=args.wind),
@@ -82,7 +159,6 @@ def run(args: argparse.Namespace) -> int:
     old = signal.signal(signal.SIGTERM, _stop)
     try:
         with SimServer(cfg) as server:
-            n = args.vehicles
             print(f"dngvf sim: {n} vehicle(s), system ids 1..{n}, {args.bind}:{args.local_port}.."
                   f"{args.local_port + n - 1} -> {args.remote}:{args.port}..{args.port + n - 1}, "
                   f"speed {args.speed:g}x; ready", flush=True)

@@ -56,6 +56,8 @@ _SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSO
             | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
             | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
             | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+_AUTO_MODE_FLAGS = (mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+                    | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED)
 _MAX_DATAGRAMS_PER_POLL = 512  # bounds one poll's work under a flood
 _MAX_DATAGRAM_BYTES = 1400  # telemetry due at one tick shares datagrams up to this size (fits an MTU)
 
@@ -314,9 +316,11 @@ class VehicleEndpoint:
         try:
             self._sock.setblocking(False)
             self._sock.bind((cfg.bind_host, cfg.local_port))
-        except OSError:
+        except OSError as exc:
             self._sock.close()
-            raise
+            why = exc.strerror or str(exc)
+            raise OSError(exc.errno, f"vehicle {index} (system id {cfg.system_id}) cannot bind UDP "
+                                     f"{cfg.bind_host}:{cfg.local_port}: {why}") from exc
         self._remote: tuple[str, int] = (cfg.remote_host, cfg.remote_port)
         self._peer: tuple[int, int] = (0, 0)  # (sysid, compid) of whoever last talked to us
         self._intervals = {n: (1.0 / hz if hz > 0 else math.inf) for n, hz in
@@ -812,11 +816,8 @@ class VehicleEndpoint:
         vn, ve, vd = s.velocity_ned_m_s
         if name == "heartbeat":
             px4 = px4_mode_of(s.mode, vtol_takeoff=self._vtol_takeoff)
-            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
-            if px4.value[0] == 4:
-                base |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
-            elif px4 is Px4Mode.OFFBOARD:
-                base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+            # PX4 sets AUTO | STABILIZE | GUIDED in every AUTO mode and in OFFBOARD (its auto_mode_flags)
+            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | _AUTO_MODE_FLAGS
             if s.armed:
                 base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
             status = mavlink.MAV_STATE_ACTIVE if s.armed else mavlink.MAV_STATE_STANDBY
