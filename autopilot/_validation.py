@@ -48,7 +48,7 @@ def check_dt(dt: object) -> float:
 def param(owner: str, name: str, value: object, *, lo: float | None = None, hi: float | None = None,
           lo_open: bool = False) -> float:
     """Check one dataclass field: finite and within ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``)."""
-    if isinstance(value, str | bytes):
+    if isinstance(value, str | bytes | bool):  # True would pass as 1.0 silently
         raise AutopilotTypeError(f"{owner}.{name} must be a number, got {type(value).__name__}")
     try:
         x = float(value)  # type: ignore[arg-type]

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ._validation import check_dt, finite
+from ._validation import check_dt, finite, finite3
 from .errors import ParameterError
 from .frames import euler_rates_to_body_rates, wrap_pi
 from .lateral import G
@@ -73,7 +73,7 @@ class FwAttitudeControl:
         dt = check_dt(dt)
         roll_sp, pitch_sp = finite("roll_sp", roll_sp), finite("pitch_sp", pitch_sp)
         roll, pitch = finite("roll", roll), finite("pitch", pitch)
-        meas = (finite("rates[0]", rates[0]), finite("rates[1]", rates[1]), finite("rates[2]", rates[2]))
+        meas = finite3("rates", rates)
         v = self._trim if airspeed is None else finite("airspeed", airspeed)
         if dt > self.DT_MAX:
             self.reset()

@@ -25,7 +25,11 @@ _MIN_HORIZONTAL_SPEED = 1e-6  # [m/s] below this the field gives no direction
 
 
 def heading_from_velocity_enu(v_east: float, v_north: float, fallback: float) -> float:
-    """NED heading (rad) of a horizontal ENU velocity; ``fallback`` when the velocity is ~zero."""
+    """NED heading (rad) of a horizontal ENU velocity; ``fallback`` when the velocity is ~zero.
+
+    Non-finite arguments raise :class:`~autopilot.errors.NonFiniteError`."""
+    v_east, v_north = finite("v_east", v_east), finite("v_north", v_north)
+    fallback = finite("fallback", fallback)
     if math.hypot(v_east, v_north) < _MIN_HORIZONTAL_SPEED:
         return fallback
     return math.atan2(v_east, v_north)
@@ -33,7 +37,15 @@ def heading_from_velocity_enu(v_east: float, v_north: float, fallback: float) ->
 
 def coordinated_turn_roll(speed: float, heading_sp: float, heading: float, k_psi: float,
                           roll_lim: float) -> float:
-    """Roll setpoint (rad) of (37), clipped to ``±roll_lim`` (rad); headings in rad (NED)."""
+    """Roll setpoint (rad) of (37), clipped to ``±roll_lim`` (rad); headings in rad (NED).
+
+    Non-finite arguments raise :class:`~autopilot.errors.NonFiniteError` (a NaN would otherwise clip
+    to the roll limit)."""
+    return _roll_37(finite("speed", speed), finite("heading_sp", heading_sp), finite("heading", heading),
+                    finite("k_psi", k_psi), finite("roll_lim", roll_lim))
+
+
+def _roll_37(speed: float, heading_sp: float, heading: float, k_psi: float, roll_lim: float) -> float:
     phi = math.atan(speed * k_psi * wrap_pi(heading_sp - heading) / G)
     return max(-roll_lim, min(roll_lim, phi))
 
@@ -58,8 +70,8 @@ class CoordinatedTurn:
         speed = finite("speed", speed)
         if speed < 0.0:
             raise ParameterError(f"speed must be >= 0, got {speed!r}")
-        target = coordinated_turn_roll(speed, finite("heading_sp", heading_sp), finite("heading", heading),
-                                       self.params.k_psi, self._roll_lim)
+        target = _roll_37(speed, finite("heading_sp", heading_sp), finite("heading", heading),
+                          self.params.k_psi, self._roll_lim)
         if self._slew > 0.0:
             step = self._slew * dt
             target = max(self._roll_sp - step, min(self._roll_sp + step, target))

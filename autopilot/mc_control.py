@@ -20,7 +20,7 @@ import math
 from typing import NamedTuple
 
 from ._validation import check_dt, finite, finite3
-from .errors import ParameterError
+from .errors import AutopilotTypeError, ParameterError
 from .frames import euler_to_quat, quat_conjugate, quat_multiply
 from .lateral import G
 from .params import McAttitudeParams, McPositionParams
@@ -46,7 +46,13 @@ class McAttitudeSetpoint(NamedTuple):
 
 
 def thrust_to_attitude(thrust_ned: Vec3, yaw: float) -> tuple[float, float, float]:
-    """Normalised NED thrust vector + yaw → ``(roll, pitch, collective)``; level if the vector is ~0."""
+    """Normalised NED thrust vector + yaw → ``(roll, pitch, collective)``; level if the vector is ~0.
+
+    Non-finite arguments raise :class:`~autopilot.errors.NonFiniteError`."""
+    return _thrust_to_attitude(finite3("thrust_ned", thrust_ned), finite("yaw", yaw))
+
+
+def _thrust_to_attitude(thrust_ned: Vec3, yaw: float) -> tuple[float, float, float]:
     tx, ty, tz = thrust_ned
     mag = math.sqrt(tx * tx + ty * ty + tz * tz)
     if mag < 1e-9:
@@ -84,6 +90,8 @@ class McPositionControl:
         sx, sy, sz = finite3("position_sp", position_sp)
         fx, fy, fz = finite3("velocity_ff", velocity_ff)
         yaw = finite("yaw_sp", yaw_sp)
+        if not isinstance(takeoff, bool):
+            raise AutopilotTypeError(f"takeoff must be a bool, got {type(takeoff).__name__}")
         p = self.params
         if dt > self.DT_MAX:
             self.reset()
@@ -132,12 +140,20 @@ class McPositionControl:
         if th > th_max:
             k = th_max / th
             tx, ty = tx * k, ty * k
-        roll, pitch, thrust = thrust_to_attitude((tx, ty, tz), yaw)
+        roll, pitch, thrust = _thrust_to_attitude((tx, ty, tz), yaw)
         return McAttitudeSetpoint(roll, pitch, yaw, thrust, (wx, wy, wz), (tx, ty, tz))
 
 
 def mix_quad_x(thrust: float, roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """Collective thrust [0-1] + normalised torques → four motor commands in ``[0, 1]``."""
+    """Collective thrust [0-1] + normalised torques → four motor commands in ``[0, 1]``.
+
+    Non-finite arguments raise :class:`~autopilot.errors.NonFiniteError` (a NaN would otherwise
+    clip to a motor command that looks valid)."""
+    return _mix_quad_x(finite("thrust", thrust), finite("roll", roll), finite("pitch", pitch),
+                       finite("yaw", yaw))
+
+
+def _mix_quad_x(thrust: float, roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
     mix = QUAD_X_MIX
     rp = [thrust + c[0] * roll + c[1] * pitch for c in mix]
     lo, hi = min(rp), max(rp)
@@ -212,5 +228,5 @@ class McAttitudeControl:
             if -1.0 < u < 1.0:  # integrate only while the torque is not saturated
                 self._integ[i] = max(-ilim, min(ilim, self._integ[i] + ki * e * dt))
             torque[i] = max(-1.0, min(1.0, u))
-        motors = mix_quad_x(thrust, torque[0], torque[1], torque[2])
+        motors = _mix_quad_x(thrust, torque[0], torque[1], torque[2])
         return McActuators(motors, (torque[0], torque[1], torque[2]), sp)  # type: ignore[arg-type]

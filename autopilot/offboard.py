@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ._validation import finite3
+from ._validation import check_dt, finite, finite3
 from .frames import Quat, euler_to_quat
 from .lateral import CoordinatedTurn, heading_from_velocity_enu
 from .params import LateralParams, TecsParams
@@ -45,11 +45,15 @@ class FwVelocityController:
              altitude_sp: float | None = None) -> AttitudeTarget:
         """``v_d_enu``: the field's physical velocity (m/s, ENU); ``heading``: NED yaw (rad);
         altitude and height rate up-positive (m, m/s)."""
+        # every argument is checked before either stepper changes state, so a refused step leaves
+        # the controller as it was
+        dt = check_dt(dt)
         ve, vn, vu = finite3("v_d_enu", v_d_enu)
+        heading = finite("heading", heading)
         speed = math.sqrt(ve * ve + vn * vn + vu * vu)
         psi_d = heading_from_velocity_enu(ve, vn, heading)
-        phi = self.turn.step(dt, speed, psi_d, heading)
         out = self.tecs.step(dt, altitude=altitude, height_rate=height_rate, airspeed=airspeed,
                              airspeed_sp=speed, altitude_sp=altitude_sp, height_rate_sp=vu, roll=roll)
+        phi = self.turn.step(dt, speed, psi_d, heading)
         theta = out.pitch_sp
         return AttitudeTarget(euler_to_quat(phi, theta, psi_d), out.throttle_sp, phi, theta, psi_d, out.mode)

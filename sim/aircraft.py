@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes
 import io
 import math
+import numbers
 import os
 import re
 import sys
@@ -29,9 +30,11 @@ import jsbsim
 
 from sim.errors import (
     AircraftError,
+    AtmosphereError,
     ControlError,
     InitialConditionError,
     MalformedAircraftError,
+    PhysicsStepError,
     UnknownAircraftError,
 )
 
@@ -110,9 +113,9 @@ class InitialConditions:
 
     def __post_init__(self) -> None:
         for name in ("lat_deg", "lon_deg", "ground_alt_m", "heading_deg", "airspeed_m_s", "pitch_deg"):
-            if not math.isfinite(getattr(self, name)):
-                raise InitialConditionError(f"{name} must be finite, got {getattr(self, name)!r}")
-        if self.alt_agl_m is not None and not (math.isfinite(self.alt_agl_m) and self.alt_agl_m > 0):
+            if not _is_finite_real(getattr(self, name)):
+                raise InitialConditionError(f"{name} must be a finite number, got {getattr(self, name)!r}")
+        if self.alt_agl_m is not None and not (_is_finite_real(self.alt_agl_m) and self.alt_agl_m > 0):
             raise InitialConditionError(f"alt_agl_m must be > 0 or None, got {self.alt_agl_m!r}")
         if abs(self.lat_deg) > 90:
             raise InitialConditionError(f"lat_deg must be within [-90, 90], got {self.lat_deg}")
@@ -192,6 +195,8 @@ class Aircraft:
 
     def __init__(self, name: str = "quadplane", *, dt: float = 1 / 250,
                  ic: InitialConditions | None = None, models_dir: Path | str | None = None) -> None:
+        if models_dir is not None and not isinstance(models_dir, str | os.PathLike):
+            raise AircraftError(f"models_dir must be a path or None, got {type(models_dir).__name__}")
         root = Path(models_dir) if models_dir is not None else MODELS_DIR
         if not isinstance(name, str) or not _NAME_RE.match(name):
             raise UnknownAircraftError(f"aircraft name must be a plain folder name, got {name!r}")
@@ -236,6 +241,12 @@ class Aircraft:
             self._wind = tuple(self._node(pm, f"atmosphere/wind-{a}-fps") for a in ("north", "east", "down"))
         except KeyError as exc:
             raise MalformedAircraftError(f"{name}: missing property {exc.args[0]}") from None
+        # JSBSim loads a model without <wingarea> or mass as zeros: no aerodynamics, no weight
+        for prop, what in (("metrics/Sw-sqft", "wing area (<metrics><wingarea>)"),
+                           ("inertia/mass-slugs", "mass (<mass_balance>)")):
+            value = fdm[prop]
+            if not (math.isfinite(value) and value > 0):
+                raise MalformedAircraftError(f"{name}: the model has no positive {what}, got {value!r}")
         self._fdm, self._pm = fdm, pm
         fdm.set_dt(self._dt)
 
@@ -284,9 +295,6 @@ class Aircraft:
         # airspeed is relative to the moving air) and set it again after the last run_ic()
         for axis, v in zip(("north", "east", "down"), self._wind_setting, strict=True):
             fdm[f"ic/vw-{axis}-fps"] = v / FT
-        if self._turbulence_setting is not None:
-            model, wind6, severity, seed = self._turbulence_setting
-            self.set_turbulence(model, wind_at_6m_m_s=wind6, severity=severity, seed=seed)
         fdm["ic/lat-geod-deg"] = ic.lat_deg
         fdm["ic/long-gc-deg"] = ic.lon_deg
         fdm["ic/terrain-elevation-ft"] = ic.ground_alt_m / FT
@@ -311,6 +319,11 @@ class Aircraft:
             fdm["ic/psi-true-deg"] = ic.heading_deg
         self._run_ic()
         self.set_wind_ned(*self._wind_setting)
+        # turbulence only after the last run_ic(): JSBSim's Tustin filter, stepped by run_ic() with
+        # a zero time step, turns its state into NaN
+        if self._turbulence_setting is not None:
+            model, wind6, severity, seed = self._turbulence_setting
+            self.set_turbulence(model, wind_at_6m_m_s=wind6, severity=severity, seed=seed)
 
     def _run_ic(self) -> None:
         if not self._fdm.run_ic():
@@ -367,13 +380,20 @@ class Aircraft:
         order) and ``pusher_throttle`` in [0, 1]. Values outside these ranges and non-finite values
         are refused with ``ControlError`` (nothing is written): clipping is the firmware's decision.
         """
-        if len(lift_throttles) != N_LIFT:
-            raise ControlError(f"lift_throttles must hold {N_LIFT} values, got {len(lift_throttles)}")
+        try:
+            n_lift = len(lift_throttles)
+        except TypeError:
+            raise ControlError(f"lift_throttles must be a sequence of {N_LIFT} numbers, "
+                               f"got {type(lift_throttles).__name__}") from None
+        if n_lift != N_LIFT:
+            raise ControlError(f"lift_throttles must hold {N_LIFT} values, got {n_lift}")
         values = (aileron, elevator, rudder, *lift_throttles, pusher_throttle)
         for i, v in enumerate(values):
             lo = -1.0 if i < 3 else 0.0
-            if not lo <= v <= 1.0:  # also False for NaN
-                raise ControlError(f"{_CONTROL_NAMES[i]} must be finite and within [{lo:g}, 1], got {v!r}")
+            if not ((type(v) is float or (isinstance(v, numbers.Real) and not isinstance(v, bool)))
+                    and lo <= v <= 1.0):  # the range test is also False for NaN
+                raise ControlError(f"{_CONTROL_NAMES[i]} must be a finite number within [{lo:g}, 1], "
+                                   f"got {v!r}")
         for node, v in zip(self._write, values, strict=True):
             node.set_double_value(v)
 
@@ -385,8 +405,9 @@ class Aircraft:
     def set_wind_ned(self, north_m_s: float, east_m_s: float, down_m_s: float = 0.0) -> None:
         """Steady wind: the velocity of the air mass in NED (m/s), i.e. the direction it blows to."""
         values = (north_m_s, east_m_s, down_m_s)
-        if not all(math.isfinite(v) for v in values):
-            raise ValueError(f"wind components must be finite, got {values}")
+        for axis, v in zip(("north_m_s", "east_m_s", "down_m_s"), values, strict=True):
+            if not _is_finite_real(v):
+                raise AtmosphereError(f"wind {axis} must be a finite number, got {v!r}")
         for node, v in zip(self._wind, values, strict=True):
             node.set_double_value(v / FT)
         self._wind_setting = (float(north_m_s), float(east_m_s), float(down_m_s))
@@ -401,14 +422,15 @@ class Aircraft:
         ``wind_at_6m_m_s`` is the wind speed at 20 ft AGL that scales low-altitude intensity;
         ``severity`` 0-7 (0 off, 3 moderate, 5 severe) sets the high-altitude intensity; ``seed``
         makes the random sequence reproducible per instance."""
-        if model not in TURBULENCE_MODELS:
-            raise ValueError(f"turbulence model must be one of {sorted(TURBULENCE_MODELS)}, got {model!r}")
-        if not (math.isfinite(wind_at_6m_m_s) and wind_at_6m_m_s >= 0):
-            raise ValueError(f"wind_at_6m_m_s must be finite and >= 0, got {wind_at_6m_m_s!r}")
-        if not (isinstance(severity, int) and 0 <= severity <= 7):
-            raise ValueError(f"severity must be an int within [0, 7], got {severity!r}")
-        if not (isinstance(seed, int) and 0 <= seed < 2**31):
-            raise ValueError(f"seed must be an int within [0, 2**31), got {seed!r}")
+        if not isinstance(model, str) or model not in TURBULENCE_MODELS:
+            raise AtmosphereError(f"turbulence model must be one of {sorted(TURBULENCE_MODELS)}, "
+                                  f"got {model!r}")
+        if not (_is_finite_real(wind_at_6m_m_s) and wind_at_6m_m_s >= 0):
+            raise AtmosphereError(f"wind_at_6m_m_s must be a finite number >= 0, got {wind_at_6m_m_s!r}")
+        if not (isinstance(severity, int) and not isinstance(severity, bool) and 0 <= severity <= 7):
+            raise AtmosphereError(f"severity must be an int within [0, 7], got {severity!r}")
+        if not (isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed < 2**31):
+            raise AtmosphereError(f"seed must be an int within [0, 2**31), got {seed!r}")
         self._turbulence_setting = (model, float(wind_at_6m_m_s), severity, seed)
         fdm = self._fdm
         fdm["simulation/randomseed"] = seed
@@ -429,9 +451,14 @@ class Aircraft:
 
 
 def _checked_dt(value: float) -> float:
-    if not (isinstance(value, int | float) and math.isfinite(value) and 0 < value <= 1 / 200):
-        raise ValueError(f"dt must be in (0, 1/200] s (physics at >= 200 Hz), got {value!r}")
+    if not (_is_finite_real(value) and 0 < value <= 1 / 200):
+        raise PhysicsStepError(f"dt must be a number in (0, 1/200] s (physics at >= 200 Hz), got {value!r}")
     return float(value)
+
+
+def _is_finite_real(value: object) -> bool:
+    """A real number (not a bool, not a string) that is finite."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
 _CONTROL_NAMES = ("aileron", "elevator", "rudder", *(f"lift_throttles[{i}]" for i in range(N_LIFT)),

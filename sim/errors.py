@@ -1,7 +1,7 @@
 """Exceptions raised by the simulation layer.
 
 Every error subclasses ``ValueError`` so callers can catch either the specific class or the built-in
-one; messages name the offending argument or file.
+one; messages name the offending argument or file (a wrong type is reported as a bad value too).
 """
 
 from __future__ import annotations
@@ -25,6 +25,18 @@ class MalformedAircraftError(AircraftError):
 
 class ControlError(SimError, ValueError):
     """A control command is non-finite, out of range or of the wrong length."""
+
+
+class PhysicsStepError(SimError, ValueError):
+    """A physics time step is not a number in (0, 1/200] s."""
+
+
+class AtmosphereError(SimError, ValueError):
+    """A wind or turbulence setting is non-finite, out of range or of the wrong type."""
+
+
+class SimDivergedError(SimError, ValueError):
+    """The flight dynamics produced a non-finite state; the vehicle cannot be controlled further."""
 
 
 class InitialConditionError(SimError, ValueError):

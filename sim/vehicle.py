@@ -17,6 +17,7 @@ is :func:`loiter_roll` below (a circular vector field plus the coordinated-turn 
 from __future__ import annotations
 
 import math
+import numbers
 from collections import deque
 from dataclasses import dataclass, field, fields
 from enum import Enum
@@ -31,6 +32,7 @@ from autopilot import (
     McAttitudeParams,
     McPositionControl,
     McPositionParams,
+    NonFiniteError,
     Tecs,
     TecsParams,
     VtolEvent,
@@ -43,7 +45,7 @@ from autopilot import (
 )
 from autopilot.lateral import G
 from sim.aircraft import Aircraft, AircraftState
-from sim.errors import SetpointError, VehicleParamError
+from sim.errors import SetpointError, SimDivergedError, VehicleParamError
 
 __all__ = [
     "CommandAck",
@@ -243,6 +245,11 @@ _ZERO4 = (0.0, 0.0, 0.0, 0.0)
 _MAX_EVENTS = 10_000
 
 
+def _is_real(x: object) -> bool:
+    """A real number (Python or numpy), not a bool."""
+    return type(x) is float or (isinstance(x, numbers.Real) and not isinstance(x, bool))
+
+
 def _finite_tuple(name: str, value: object, n: int) -> tuple[float, ...]:
     if isinstance(value, str | bytes):
         raise SetpointError(f"{name} must be a sequence of {n} numbers, got {type(value).__name__}")
@@ -254,7 +261,7 @@ def _finite_tuple(name: str, value: object, n: int) -> tuple[float, ...]:
         raise SetpointError(f"{name} must hold {n} values, got {len(items)}")
     out = []
     for i, x in enumerate(items):
-        if isinstance(x, bool) or not isinstance(x, int | float):
+        if not _is_real(x):
             raise SetpointError(f"{name}[{i}] must be a number, got {type(x).__name__}")
         if not math.isfinite(x):
             raise SetpointError(f"{name}[{i}] must be finite, got {x!r}")
@@ -376,11 +383,15 @@ class Vehicle:
     def step(self) -> None:
         """Advance one physics step, running the loops that are due first."""
         k = self._k
-        if k % self._pos_div == 0:
-            self._s = s = self._ac.state()
-            self._outer(s)
-        if k % self._att_div == 0:
-            self._inner(*self._ac.attitude_rates())
+        try:
+            if k % self._pos_div == 0:
+                self._s = s = self._ac.state()
+                self._outer(s)
+            if k % self._att_div == 0:
+                self._inner(*self._ac.attitude_rates())
+        except NonFiniteError as exc:  # setpoints are checked on receipt: this is the aircraft state
+            raise SimDivergedError(f"{self._ac.name} at t = {self.time_s:.3f} s: the flight dynamics gave a "
+                                   f"non-finite state ({exc}); the vehicle cannot be flown on") from exc
         self._ac.step()
         self._k = k + 1
 
@@ -424,6 +435,8 @@ class Vehicle:
 
     def disarm(self, force: bool = False) -> CommandAck:
         """Disarm on the ground; in the air only with ``force`` (the aircraft then falls)."""
+        if not isinstance(force, bool):
+            return self._ack("disarm", Result.DENIED, f"force must be a bool, got {force!r}")
         if not self._armed:
             return self._ack("disarm", Result.ACCEPTED, "already disarmed")
         if not self._on_ground and not force:
@@ -434,7 +447,7 @@ class Vehicle:
     def takeoff(self, altitude_m: float | None = None) -> CommandAck:
         """Multicopter climb to ``altitude_m`` above home (MIS_TAKEOFF_ALT if None), then HOLD."""
         alt = self.params.mis_takeoff_alt if altitude_m is None else altitude_m
-        if isinstance(alt, bool) or not isinstance(alt, int | float) or not math.isfinite(alt) or alt <= 0:
+        if not _is_real(alt) or not math.isfinite(alt) or alt <= 0:
             return self._ack("takeoff", Result.DENIED, f"altitude must be a finite number > 0, got {alt!r}")
         if not self._armed:
             return self._ack("takeoff", Result.DENIED, "disarmed: arm first")
@@ -545,7 +558,7 @@ class Vehicle:
         norm = math.sqrt(sum(x * x for x in q))
         if abs(norm - 1.0) > 1e-3:
             raise SetpointError(f"q_wxyz must be a unit quaternion, got norm {norm:.6g}")
-        if isinstance(thrust, bool) or not isinstance(thrust, int | float) or not 0.0 <= thrust <= 1.0:
+        if not _is_real(thrust) or not 0.0 <= thrust <= 1.0:
             raise SetpointError(f"thrust must be a finite number within [0, 1], got {thrust!r}")
         roll, pitch, yaw = quat_to_euler(q)  # type: ignore[arg-type]
         t = self.time_s
@@ -564,8 +577,7 @@ class Vehicle:
             raise SetpointError("a position target needs position_ned and/or velocity_ned")
         pos = None if position_ned is None else _finite_tuple("position_ned", position_ned, 3)
         vel = None if velocity_ned is None else _finite_tuple("velocity_ned", velocity_ned, 3)
-        if yaw is not None and (isinstance(yaw, bool) or not isinstance(yaw, int | float)
-                                or not math.isfinite(yaw)):
+        if yaw is not None and (not _is_real(yaw) or not math.isfinite(yaw)):
             raise SetpointError(f"yaw must be a finite number or None, got {yaw!r}")
         t = self.time_s
         if t - self._pv_last > self.params.com_of_loss_t:

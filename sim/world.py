@@ -13,6 +13,7 @@ Guidance runs outside at its own rate: call :meth:`World.run_until` (or :meth:`W
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -126,8 +127,18 @@ class WorldConfig:
             div = 1 / (dt * hz)
             if abs(div - round(div)) > 1e-6:
                 raise WorldConfigError(f"{o}.{n} = {hz:g} Hz must divide the physics rate {1 / dt:g} Hz")
-        if len(self.wind_ned_m_s) != 3:
-            raise WorldConfigError(f"{o}.wind_ned_m_s must hold 3 values")
+        if not isinstance(self.aircraft, str):
+            raise WorldConfigError(f"{o}.aircraft must be a model folder name, got {self.aircraft!r}")
+        if self.models_dir is not None and not isinstance(self.models_dir, str | os.PathLike):
+            raise WorldConfigError(f"{o}.models_dir must be a path or None, got {self.models_dir!r}")
+        wind = self.wind_ned_m_s
+        try:
+            n_wind = None if isinstance(wind, str | bytes) else len(wind)
+        except TypeError:
+            n_wind = None
+        if n_wind != 3:
+            raise WorldConfigError(f"{o}.wind_ned_m_s must hold 3 values (north, east, down m/s), "
+                                   f"got {wind!r}")
         for i, w in enumerate(self.wind_ned_m_s):
             _finite(o, f"wind_ned_m_s[{i}]", w)
         if self.turbulence is not None and not isinstance(self.turbulence, Turbulence):
@@ -215,14 +226,17 @@ class World:
 
     def run_until(self, t_s: float) -> None:
         """Step until ``time_s`` ≥ ``t_s`` (to the physics step at or after it)."""
-        if not math.isfinite(t_s):
-            raise WorldConfigError(f"t_s must be finite, got {t_s!r}")
+        if isinstance(t_s, bool) or not isinstance(t_s, int | float) or not math.isfinite(t_s):
+            raise WorldConfigError(f"t_s must be a finite number, got {t_s!r}")
         n = math.ceil(t_s / self._dt - 1e-9) - self._k
         step = self.step
         for _ in range(n):
             step()
 
     def run_for(self, seconds: float) -> None:
+        """Step for ``seconds`` (to the physics step at or after ``time_s + seconds``)."""
+        if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not math.isfinite(seconds):
+            raise WorldConfigError(f"seconds must be a finite number, got {seconds!r}")
         self.run_until(self.time_s + seconds)
 
     # ----------------------------------------------------------------- state

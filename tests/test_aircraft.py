@@ -12,9 +12,11 @@ import pytest
 from sim.aircraft import MODELS_DIR, Aircraft, AircraftState, InitialConditions, available_models
 from sim.errors import (
     AircraftError,
+    AtmosphereError,
     ControlError,
     InitialConditionError,
     MalformedAircraftError,
+    PhysicsStepError,
     UnknownAircraftError,
 )
 
@@ -255,3 +257,86 @@ def test_wind_moves_the_air_not_the_parked_aircraft_and_shows_in_airspeed() -> N
     s = ac.state()
     assert s.on_ground and math.hypot(*s.vel_ned_m_s) < 0.05
     assert s.airspeed_m_s == pytest.approx(5.0, abs=0.05)
+
+
+@pytest.mark.parametrize(("call", "error", "msg"), [
+    (lambda ac: ac.set_controls("0.1", 0, 0, [0, 0, 0, 0], 0), ControlError, "aileron must be a finite"),
+    (lambda ac: ac.set_controls(0, None, 0, [0, 0, 0, 0], 0), ControlError, "elevator"),
+    (lambda ac: ac.set_controls(0, 0, 0, 0.5, 0), ControlError, "lift_throttles must be a sequence"),
+    (lambda ac: ac.set_controls(0, 0, 0, [0, 0, 0, 0], True), ControlError, "pusher_throttle"),
+    (lambda ac: ac.set_wind_ned("3", 0.0), AtmosphereError, "north_m_s must be a finite number"),
+    (lambda ac: ac.set_wind_ned(0.0, math.inf), AtmosphereError, "east_m_s"),
+    (lambda ac: ac.set_turbulence(wind_at_6m_m_s="5"), AtmosphereError, "wind_at_6m_m_s"),
+    (lambda ac: ac.set_turbulence(seed=True), AtmosphereError, "seed"),
+    (lambda ac: ac.set_turbulence(severity=2.0), AtmosphereError, "severity"),
+    (lambda ac: setattr(ac, "dt", "0.004"), PhysicsStepError, "dt must be a number"),
+    (lambda ac: setattr(ac, "dt", 0.0), PhysicsStepError, r"\(0, 1/200\]"),
+])
+def test_bad_types_give_named_errors_and_change_nothing(call, error, msg) -> None:
+    ac = Aircraft(ic=InitialConditions(alt_agl_m=50.0))
+    ac.set_controls(0.1, 0.2, 0.3, [0.4, 0.5, 0.6, 0.7], 0.8)
+    with pytest.raises(error, match=msg):
+        call(ac)
+    assert ac.controls() == pytest.approx((0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8))
+    assert ac.wind_ned() == (0.0, 0.0, 0.0) and ac.dt == 1 / 250
+    ac.step()
+    assert math.isfinite(ac.state().alt_msl_m)
+
+
+def test_numpy_numbers_are_accepted_as_controls() -> None:
+    ac = Aircraft()
+    ac.set_controls(np.float32(0.1), np.float64(0.0), 0, np.array([0.1, 0.1, 0.1, 0.1]), np.float32(0.0))
+    assert ac.controls()[0] == pytest.approx(0.1)
+
+
+def test_bad_initial_condition_and_folder_types() -> None:
+    with pytest.raises(InitialConditionError, match="lat_deg must be a finite number"):
+        InitialConditions(lat_deg="47")  # type: ignore[arg-type]
+    with pytest.raises(InitialConditionError, match="alt_agl_m"):
+        InitialConditions(alt_agl_m="50")  # type: ignore[arg-type]
+    with pytest.raises(AircraftError, match="models_dir must be a path"):
+        Aircraft(models_dir=5)  # type: ignore[arg-type]
+
+
+def _copy_model(tmp_path: Path) -> Path:
+    import shutil
+
+    shutil.copytree(MODELS_DIR / "quadplane", tmp_path / "quadplane")
+    return tmp_path / "quadplane"
+
+
+def test_malformed_engines_and_metrics(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    import shutil
+
+    folder = _copy_model(tmp_path / "a")
+    shutil.rmtree(folder / "Engines")
+    with pytest.raises(MalformedAircraftError, match="lift_motor"):  # JSBSim's reason is kept
+        Aircraft(models_dir=tmp_path / "a")
+    folder = _copy_model(tmp_path / "b")
+    (folder / "Engines" / "lift_prop.xml").write_text("<propeller><broken")
+    with pytest.raises(MalformedAircraftError, match="lift_prop"):
+        Aircraft(models_dir=tmp_path / "b")
+    folder = _copy_model(tmp_path / "c")
+    xml = folder / "quadplane.xml"
+    xml.write_text(xml.read_text().replace('<wingarea unit="M2"> 0.50 </wingarea>', ""))
+    # JSBSim itself loads this (wing area 0, so no aerodynamic force at all): the wrapper refuses it
+    with pytest.raises(MalformedAircraftError, match="no positive wing area"):
+        Aircraft(models_dir=tmp_path / "c")
+    assert capfd.readouterr() == ("", "")
+
+
+@pytest.mark.parametrize("model", ["milspec", "tustin"])
+def test_turbulence_survives_reset_finite_and_reproducible(model: str) -> None:
+    # the turbulence setting is re-applied on reset; the Tustin filter went NaN when it was applied
+    # before JSBSim's run_ic()
+    ic = InitialConditions(alt_agl_m=100.0, airspeed_m_s=15.0, pitch_deg=3.4)
+    runs = []
+    for _ in range(2):
+        ac = Aircraft(ic=ic)
+        ac.set_turbulence(model, wind_at_6m_m_s=8.0, severity=4, seed=3)
+        ac.reset(ic)
+        runs.append(_fly(ac, 500))
+    assert runs[0] == runs[1]
+    s = runs[0]
+    assert all(math.isfinite(x) for x in (*s.vel_ned_m_s, *s.euler_rad, *s.rates_body_rad_s, s.airspeed_m_s))
+    assert ac.get_property("atmosphere/turb-type") == {"milspec": 3, "tustin": 4}[model]

@@ -102,3 +102,14 @@ def test_fw_attitude_bad_input():
     # near-zero airspeed (on the ground) and a long dt still give bounded, finite surfaces
     out = ctl.step(2.0, **{**kw, "airspeed": 0.0, "roll_sp": 1.0})
     assert all(math.isfinite(x) and abs(x) <= 1.0 for x in out[:3])
+
+
+def test_fw_attitude_rates_must_be_three_numbers():
+    from autopilot import AutopilotTypeError, ShapeError
+
+    ctl = FwAttitudeControl()
+    kw = dict(roll_sp=0.0, pitch_sp=0.0, roll=0.0, pitch=0.0, airspeed=15.0)
+    with pytest.raises(ShapeError, match=r"^rates must have length 3, got 2"):
+        ctl.step(DT, rates=(0.0, 0.0), **kw)  # type: ignore[arg-type]
+    with pytest.raises(AutopilotTypeError, match=r"^rates must be a length-3 sequence"):
+        ctl.step(DT, rates=0.0, **kw)  # type: ignore[arg-type]

@@ -97,3 +97,18 @@ def test_lateral_bad_input():
         LateralParams(k_psi=0.0)
     with pytest.raises(ParameterError, match=r"params must be LateralParams"):
         CoordinatedTurn(object())  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("args", [(math.nan, 0.2, 0.0, 0.5, LIM), (15.0, math.nan, 0.0, 0.5, LIM),
+                                  (15.0, 0.2, math.inf, 0.5, LIM), (15.0, 0.2, 0.0, math.nan, LIM)])
+def test_pure_roll_law_refuses_non_finite_input(args):
+    # a NaN heading error would otherwise clip to +FW_R_LIM: a full-bank command from no information
+    with pytest.raises(NonFiniteError, match=r"must be finite"):
+        coordinated_turn_roll(*args)
+
+
+def test_pure_heading_refuses_non_finite_input():
+    with pytest.raises(NonFiniteError, match=r"^v_east must be finite"):
+        heading_from_velocity_enu(math.nan, 10.0, 0.0)
+    with pytest.raises(NonFiniteError, match=r"^fallback must be finite"):
+        heading_from_velocity_enu(0.0, 0.0, math.inf)

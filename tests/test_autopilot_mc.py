@@ -157,3 +157,28 @@ def test_mc_bad_input():
     # a huge dt resets the memory and still gives finite, limited output
     out = ctl.step(100.0, **kw)
     assert all(math.isfinite(x) for x in (out.roll, out.pitch, out.thrust))
+
+
+@pytest.mark.parametrize("args", [(math.nan, 0.0, 0.0, 0.0), (0.5, math.nan, 0.0, 0.0),
+                                  (0.5, 0.0, math.inf, 0.0), (0.5, 0.0, 0.0, -math.inf)])
+def test_mixer_refuses_non_finite_input(args):
+    # without the check a NaN collective clips to four zero motor commands that look valid
+    with pytest.raises(NonFiniteError, match=r"must be finite"):
+        mix_quad_x(*args)
+
+
+def test_thrust_to_attitude_refuses_non_finite_input():
+    with pytest.raises(NonFiniteError, match=r"^thrust_ned\[0\] must be finite"):
+        thrust_to_attitude((math.nan, 0.0, -0.5), 0.0)
+    with pytest.raises(NonFiniteError, match=r"^yaw must be finite"):
+        thrust_to_attitude((0.0, 0.0, -0.5), math.inf)
+    with pytest.raises(ShapeError, match=r"thrust_ned must have length 3"):
+        thrust_to_attitude((0.0, -0.5), 0.0)  # type: ignore[arg-type]
+
+
+def test_takeoff_flag_must_be_a_bool():
+    from autopilot import AutopilotTypeError
+
+    with pytest.raises(AutopilotTypeError, match=r"takeoff must be a bool"):
+        McPositionControl().step(DT, position=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0),
+                                 position_sp=(0.0, 0.0, -10.0), yaw_sp=0.0, takeoff="yes")  # type: ignore[arg-type]

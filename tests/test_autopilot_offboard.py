@@ -47,3 +47,18 @@ def test_offboard_bad_input():
     # a zero field velocity keeps the heading and gives finite limited commands
     out = ctl.step(DT, (0.0, 0.0, 0.0), **kw)
     assert out.yaw == 0.0 and out.roll == 0.0 and all(math.isfinite(c) for c in out.q)
+
+
+@pytest.mark.parametrize("bad", [{"altitude": math.nan}, {"airspeed": math.inf}, {"roll": math.nan},
+                                 {"heading": math.nan}])
+def test_refused_step_leaves_the_controller_unchanged(bad):
+    # a step refused for any argument must not advance either stepper (roll slew, TECS filters)
+    kw = dict(heading=0.0, roll=0.0, airspeed=15.0, altitude=80.0, height_rate=0.0)
+    v_d = (15.0, 0.0, 0.5)  # east: a right turn, so the roll slew state moves on every step
+    ref, ctl = FwVelocityController(), FwVelocityController()
+    for _ in range(3):
+        ref.step(DT, v_d, **kw)
+        ctl.step(DT, v_d, **kw)
+    with pytest.raises(NonFiniteError):
+        ctl.step(DT, v_d, **{**kw, **bad})
+    assert ctl.step(DT, v_d, **kw) == ref.step(DT, v_d, **kw)

@@ -71,3 +71,32 @@ def test_autopilot_imports_no_other_layer():
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('guidance', 'sim', 'missions')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_bool_is_not_a_parameter_value():
+    with pytest.raises(AutopilotTypeError, match=r"TecsParams.fw_t_alt_tc must be a number, got bool"):
+        TecsParams(fw_t_alt_tc=True)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("dt", [1e3, 1e300])
+def test_every_stepper_gives_finite_limited_output_for_an_absurd_dt(dt):
+    # documented guards: TECS re-initialises above DT_MAX, the attitude/position loops clear their
+    # integrators, the roll slew and the transition timer simply see the long time pass
+    t = ap.Tecs().step(dt, altitude=100.0, height_rate=0.0, airspeed=15.0, airspeed_sp=18.0,
+                       altitude_sp=150.0)
+    p = TecsParams()
+    assert math.radians(p.fw_p_lim_min) <= t.pitch_sp <= math.radians(p.fw_p_lim_max)
+    assert p.fw_thr_min <= t.throttle_sp <= p.fw_thr_max
+    roll = ap.CoordinatedTurn().step(dt, 15.0, 1.0, 0.0)
+    assert abs(roll) <= math.radians(ap.LateralParams().fw_r_lim)
+    f = ap.FwAttitudeControl().step(dt, roll_sp=0.5, pitch_sp=0.1, roll=0.0, pitch=0.0, rates=(0.1, 0.0, 0.0),
+                                    airspeed=15.0)
+    assert all(math.isfinite(x) and abs(x) <= 1.0 for x in f[:3])
+    m = ap.McPositionControl().step(dt, position=(0.0, 0.0, 0.0), velocity=(1.0, 0.0, 0.0),
+                                    position_sp=(5.0, 0.0, -10.0), yaw_sp=0.0)
+    assert all(math.isfinite(x) for x in (m.roll, m.pitch, m.thrust)) and 0.0 <= m.thrust <= 1.0
+    a = ap.McAttitudeControl().step(dt, roll_sp=0.2, pitch_sp=0.0, yaw_sp=0.0, thrust=0.5, roll=0.0,
+                                    pitch=0.0, yaw=0.0, rates=(0.0, 0.0, 0.0))
+    assert all(0.0 <= x <= 1.0 for x in a.motors)
+    v = ap.VtolTransition().step(dt, 5.0, True)  # the whole VT_TRANS_TIMEOUT passes in one step
+    assert v.state is ap.VtolState.MC and v.event is ap.VtolEvent.TIMED_OUT

@@ -377,3 +377,32 @@ def test_loiter_roll_law() -> None:
     # far away, flying away from the centre: turn hard (limited)
     assert abs(loiter_roll(2000.0, 0.0, 15.0, 0.0, (0.0, 0.0), 80.0, 0.03, 0.5, lim)) == pytest.approx(lim)
     assert loiter_roll(0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 80.0, 0.03, 0.5, lim) == 0.0
+
+
+def test_disarm_force_must_be_a_bool() -> None:
+    w = _cruise_world()
+    ack = w.disarm(0, "yes")  # type: ignore[arg-type]
+    assert ack.result is Result.DENIED and "force must be a bool" in ack.reason
+    w.run_for(0.5)
+    assert w.state(0).armed and w.state(0).mode is Mode.HOLD
+
+
+def test_numpy_setpoints_are_accepted() -> None:
+    w = _cruise_world()
+    w.set_attitude_target(0, np.array(euler_to_quat(0.0, 0.05, 0.0), dtype=np.float32).astype(np.float64),
+                          np.float32(0.6))
+    assert w.vehicle(0)._sp_att is not None and w.vehicle(0)._sp_att[3] == pytest.approx(0.6)
+    w.set_position_target(0, velocity_ned=np.array([1.0, 0.0, 0.0], dtype=np.float32), yaw=np.float32(0.1))
+    assert w.vehicle(0)._sp_pv[1] == (1.0, 0.0, 0.0)
+
+
+def test_a_non_finite_aircraft_state_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    from sim.errors import SimDivergedError
+
+    w = _cruise_world()
+    w.run_for(0.1)
+    ac = w.vehicle(0).aircraft
+    real = ac.attitude_rates
+    monkeypatch.setattr(ac, "attitude_rates", lambda: (math.nan, *real()[1:]))
+    with pytest.raises(SimDivergedError, match=r"quadplane at t = .* non-finite state \(roll must be finite"):
+        w.run_for(0.1)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sim.aircraft import InitialConditions
 from sim.errors import MalformedAircraftError, UnknownAircraftError, UnknownVehicleError, WorldConfigError
 from sim.vehicle import Mode, VehicleState
 from sim.world import Placement, Turbulence, World, WorldConfig
@@ -159,3 +160,74 @@ def test_unknown_and_malformed_aircraft(tmp_path: Path) -> None:
     (tmp_path / "broken" / "broken.xml").write_text("<fdm_config name='broken'><metrics>")
     with pytest.raises(MalformedAircraftError):
         World(WorldConfig(aircraft="broken", models_dir=str(tmp_path)))
+
+
+CRUISE_80 = (Placement(alt_agl_m=80.0, airspeed_m_s=15.0, pitch_deg=3.4),)
+
+
+@pytest.mark.parametrize("model", ["milspec", "tustin"])
+def test_turbulence_is_felt_and_deterministic_per_seed(model: str) -> None:
+    def airspeeds(seed: int, turb: Turbulence | None) -> np.ndarray:
+        w = World(WorldConfig(placements=CRUISE_80, turbulence=turb, seed=seed))
+        w.run_for(3.0)
+        out = []
+        for _ in range(250):  # 5 s at 50 Hz, loitering in HOLD
+            w.run_for(0.02)
+            out.append(w.state(0).airspeed_m_s)
+        return np.array(out)
+
+    turb = Turbulence(model=model, wind_at_6m_m_s=8.0, severity=4)
+    a, b, c = airspeeds(1, turb), airspeeds(1, turb), airspeeds(2, turb)
+    calm = airspeeds(1, None)
+    print(f"{model}: airspeed std {np.std(a):.2f} m/s in turbulence, {np.std(calm):.3f} m/s calm")
+    assert np.all(np.isfinite(a))
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    assert np.std(a) > 0.3 and np.std(calm) < 0.1  # measured 0.70 (milspec), 0.66 (tustin), 0.048 calm
+
+
+def test_two_turbulent_worlds_interleaved_are_independent() -> None:
+    def cfg(seed: int) -> WorldConfig:
+        return WorldConfig(placements=CRUISE_80, turbulence=Turbulence(wind_at_6m_m_s=5.0, severity=3),
+                           seed=seed)
+
+    ref = World(cfg(7))
+    ref.run_until(3.0)
+    w1, w2 = World(cfg(7)), World(cfg(9))  # each JSBSim instance has its own random generator
+    for _ in range(round(3.0 / w1.dt)):
+        w1.step()
+        w2.step()
+    assert w1.states() == ref.states() and w2.states() != ref.states()
+
+
+@pytest.mark.parametrize(("kw", "msg"), [
+    ({"wind_ned_m_s": 5.0}, "wind_ned_m_s must hold 3 values"),
+    ({"wind_ned_m_s": "abc"}, "wind_ned_m_s must hold 3 values"),
+    ({"models_dir": 5}, "models_dir must be a path"),
+    ({"aircraft": None}, "aircraft must be a model folder name"),
+])
+def test_bad_world_config_types(kw: dict[str, object], msg: str) -> None:
+    with pytest.raises(WorldConfigError, match=msg):
+        WorldConfig(**kw)  # type: ignore[arg-type]
+
+
+def test_bad_run_times_are_refused_and_the_world_runs_on() -> None:
+    w = World(WorldConfig())
+    for bad in ("5", math.nan, math.inf, None):
+        with pytest.raises(WorldConfigError, match="must be a finite number"):
+            w.run_until(bad)  # type: ignore[arg-type]
+        with pytest.raises(WorldConfigError, match="must be a finite number"):
+            w.run_for(bad)  # type: ignore[arg-type]
+    w.run_for(0.1)
+    assert w.steps == 25
+
+
+def test_world_is_silent_and_writes_no_files(capfd: pytest.CaptureFixture[str], tmp_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    w = World(WorldConfig(n_vehicles=2, wind_ned_m_s=(1.0, 2.0, 0.0),
+                          turbulence=Turbulence(model="tustin", wind_at_6m_m_s=3.0, severity=2)))
+    assert w.arm(0).accepted and w.takeoff(0, 5.0).accepted
+    w.run_for(1.0)
+    w.vehicle(1).aircraft.reset(InitialConditions())
+    assert capfd.readouterr() == ("", "")
+    assert list(tmp_path.iterdir()) == []
