@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
 from pathlib import Path
@@ -12,7 +13,7 @@ from mavlink_helpers import free_port_block
 
 import guidance as g
 from missions.client import GuidanceSpec, MissionClient, MissionPlan, Stage
-from missions.link import InProcessLink, MavlinkLink
+from missions.link import InProcessLink, LinkAck, MavlinkLink
 from sim.vehicle import Mode
 from sim.world import World, WorldConfig
 
@@ -86,3 +87,41 @@ def test_two_vehicles_over_mavlink_ground_to_formation() -> None:
         except subprocess.TimeoutExpired:
             srv.kill()
             srv.wait(5)
+
+
+def test_arm_is_retried_until_accepted() -> None:
+    """Early arm requests can go unanswered on PX4: the client retries, ``retry_s`` apart."""
+    link = InProcessLink(World(WorldConfig(n_vehicles=2)))
+    calls: list[tuple[int, float]] = []
+    real_arm = link.arm
+
+    def flaky_arm(i: int) -> LinkAck:
+        calls.append((i, link.time_s))
+        if i == 0 and sum(c[0] == 0 for c in calls) <= 2:
+            return LinkAck("arm", None, "no COMMAND_ACK")  # the first two go unanswered
+        return real_arm(i)
+
+    link.arm = flaky_arm  # type: ignore[method-assign]
+    c = MissionClient(link, plan())
+    c.connect()
+    c.arm()
+    assert [i for i, _ in calls] == [0, 1, 0, 0]  # vehicle 1 once, vehicle 0 three times
+    t0 = [t for i, t in calls if i == 0]
+    assert all(abs(b - a - c.plan.retry_s) < 0.05 for a, b in itertools.pairwise(t0))  # retry_s apart
+    assert c.result(False).members == (0, 1) and all(link.world.vehicle(i).armed for i in range(2))
+    assert sum("arm attempt" in e and "no answer" in e for e in c.result(False).events) == 2
+
+
+def test_a_vehicle_that_never_arms_drops_out() -> None:
+    link = InProcessLink(World(WorldConfig(n_vehicles=2)))
+    real_arm = link.arm
+
+    def arm(i: int) -> LinkAck:
+        return LinkAck("arm", None, "no COMMAND_ACK") if i == 1 else real_arm(i)
+
+    link.arm = arm  # type: ignore[method-assign]
+    c = MissionClient(link, plan())
+    c.connect()
+    c.arm()
+    res = c.result(False)
+    assert res.members == (0,) and res.dropped[0][0] == 1 and not link.world.vehicle(1).armed

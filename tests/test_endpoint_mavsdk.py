@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 
@@ -42,12 +43,20 @@ def test_mavsdk_connect_arm_takeoff_transition_offboard() -> None:
         tel, act, off = Telemetry(system), Action(system), Offboard(system)
         assert _until(lambda: tel.health().is_armable and tel.position().latitude_deg > 47, 5.0)
         assert tel.flight_mode() == FlightMode.HOLD and tel.vtol_state() == VtolState.MC
+        truth = srv.world.state(0)  # on the ground, still: what mavsdk reads is the vehicle's state
+        pos = tel.position()
+        assert abs(pos.latitude_deg - truth.lat_deg) < 1e-6 and abs(pos.longitude_deg - truth.lon_deg) < 1e-6
+        assert abs(pos.absolute_altitude_m - truth.alt_msl_m) < 0.05 and abs(pos.relative_altitude_m) < 0.05
+        yaw = math.degrees(truth.euler_rad[2])
+        assert abs(math.remainder(tel.attitude_euler().yaw_deg - yaw, 360)) < 0.5
+        assert not tel.armed() and not tel.in_air()
         act.set_takeoff_altitude(25.0)
         act.arm()
         assert _until(tel.armed, 2.0)
         act.takeoff()
-        up = lambda: tel.position().relative_altitude_m > 24.3 and tel.flight_mode() == FlightMode.HOLD  # noqa: E731
-        assert _until(up, 15.0)
+        assert _until(tel.in_air, 5.0)
+        up = lambda: tel.flight_mode() == FlightMode.HOLD  # noqa: E731 - AUTO.LOITER once at altitude
+        assert _until(up, 15.0) and abs(tel.position().relative_altitude_m - 25.0) < 1.0  # MIS_TAKEOFF_ALT
         act.transition_to_fixedwing()
         assert _until(lambda: tel.vtol_state() == VtolState.FW, 10.0)
         off.set_attitude(Attitude(0.0, 2.0, tel.attitude_euler().yaw_deg, 0.62))

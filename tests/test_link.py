@@ -385,3 +385,39 @@ def test_both_links_refuse_bad_setpoints_alike(make: str, fake: Any) -> None:
     with pytest.raises(LinkError):
         link.telemetry(5)
     assert not link.streaming(0)
+
+
+# ------------------------------------------------------------------------------ signing
+@pytest.mark.parametrize(("link_key", "accepted"), [(bytes(range(32)), True), (None, False),
+                                                   (bytes(32), False)])
+def test_signed_server_answers_only_a_link_with_its_key(link_key: bytes | None, accepted: bool) -> None:
+    key = bytes(range(32))
+    base = free_port_block(2)
+    link = MavlinkLink(1, ports=(base,), command_timeout_s=0.15, command_retries=2, signing_key=link_key)
+    try:
+        srv = SimServer(ServerConfig(world=WorldConfig(n_vehicles=1), port=base, local_port=base + 1,
+                                     signing_key=key))
+    except BaseException:
+        link.close()
+        raise
+    stop = threading.Event()
+    th = threading.Thread(target=srv.run, kwargs={"stop": stop.is_set, "max_wall_s": 10.0}, daemon=True)
+    th.start()
+    try:
+        end = time.monotonic() + 3.0
+        while not link.heard(0) and time.monotonic() < end:
+            link.advance(0.05)
+        # without a key a link reads signed telemetry (MAVLink 2: signatures are checked only by who
+        # signs); with a wrong key it refuses it, so it is told the vehicle's address to try a command
+        assert link.heard(0) is (link_key is None or accepted)
+        if not link.heard(0):
+            link._peers[0].addr = ("127.0.0.1", base + 1)
+        ack = link.arm(0)
+        assert ack.accepted is accepted and ack.timed_out is not accepted
+        assert srv.world.vehicle(0).armed is accepted
+        assert (srv.endpoints[0].stats.rejected_signature > 0) is not accepted
+    finally:
+        stop.set()
+        th.join(5.0)
+        srv.close()
+        link.close()
