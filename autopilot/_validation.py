@@ -10,6 +10,8 @@ from .errors import AutopilotTypeError, NonFiniteError, ParameterError, ShapeErr
 
 def finite(name: str, value: object) -> float:
     """Return ``value`` as a float, requiring it finite."""
+    if type(value) is float and value - value == 0.0:  # fast path: x - x is NaN for NaN and ±inf
+        return value
     if isinstance(value, str | bytes):  # float("5") would pass silently
         raise AutopilotTypeError(f"{name} must be a number, got {type(value).__name__}")
     try:
@@ -34,6 +36,8 @@ def finite3(name: str, value: Sequence[float]) -> tuple[float, float, float]:
 
 def check_dt(dt: object) -> float:
     """Return ``dt`` as a float, requiring it finite and > 0 (a bad clock is a caller bug)."""
+    if type(dt) is float and dt > 0.0 and dt - dt == 0.0:  # fast path
+        return dt
     if isinstance(dt, str | bytes):
         raise AutopilotTypeError(f"dt must be a number, got {type(dt).__name__}")
     try:

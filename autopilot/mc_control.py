@@ -154,25 +154,25 @@ def mix_quad_x(thrust: float, roll: float, pitch: float, yaw: float) -> tuple[fl
 
 
 def _mix_quad_x(thrust: float, roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    mix = QUAD_X_MIX
-    rp = [thrust + c[0] * roll + c[1] * pitch for c in mix]
-    lo, hi = min(rp), max(rp)
+    # QUAD_X_MIX written out (it runs in every attitude step): roll/pitch part of each motor
+    m1 = thrust - roll + pitch
+    m2 = thrust + roll - pitch
+    m3 = thrust + roll + pitch
+    m4 = thrust - roll - pitch
+    lo, hi = min(m1, m2, m3, m4), max(m1, m2, m3, m4)
     if hi - lo > 1.0:  # roll/pitch alone exceed the range: scale them down
         k = 1.0 / (hi - lo)
-        rp = [thrust + k * (m - thrust) for m in rp]
-        lo, hi = min(rp), max(rp)
+        m1, m2 = thrust + k * (m1 - thrust), thrust + k * (m2 - thrust)
+        m3, m4 = thrust + k * (m3 - thrust), thrust + k * (m4 - thrust)
+        lo, hi = min(m1, m2, m3, m4), max(m1, m2, m3, m4)
     shift = (1.0 - hi) if hi > 1.0 else ((-lo) if lo < 0.0 else 0.0)
-    rp = [m + shift for m in rp]
-    # yaw within the headroom every motor has left
-    y_hi, y_lo = math.inf, -math.inf
-    for m, c in zip(rp, mix, strict=True):
-        if c[2] > 0.0:
-            y_hi, y_lo = min(y_hi, 1.0 - m), max(y_lo, -m)
-        else:
-            y_hi, y_lo = min(y_hi, m), max(y_lo, m - 1.0)
+    m1, m2, m3, m4 = m1 + shift, m2 + shift, m3 + shift, m4 + shift
+    # yaw within the headroom every motor has left: motors 1, 2 (CCW) take +yaw, 3, 4 (CW) −yaw
+    y_hi = min(1.0 - m1, 1.0 - m2, m3, m4)
+    y_lo = max(-m1, -m2, m3 - 1.0, m4 - 1.0)
     y = max(y_lo, min(y_hi, yaw)) if y_lo <= y_hi else 0.0
-    m1, m2, m3, m4 = (min(1.0, max(0.0, m + c[2] * y)) for m, c in zip(rp, mix, strict=True))
-    return m1, m2, m3, m4
+    return (min(1.0, max(0.0, m1 + y)), min(1.0, max(0.0, m2 + y)), min(1.0, max(0.0, m3 - y)),
+            min(1.0, max(0.0, m4 - y)))
 
 
 class McActuators(NamedTuple):
@@ -216,7 +216,9 @@ class McAttitudeControl:
         ew, ex, ey, ez = quat_multiply(quat_conjugate(q), q_sp)
         sgn = 2.0 if ew >= 0.0 else -2.0
         err = (sgn * ex, sgn * ey, sgn * ez)
-        sp = tuple(max(-self._rmax[i], min(self._rmax[i], self._k[i] * err[i])) for i in range(3))
+        rmax, k = self._rmax, self._k
+        sp = (max(-rmax[0], min(rmax[0], k[0] * err[0])), max(-rmax[1], min(rmax[1], k[1] * err[1])),
+              max(-rmax[2], min(rmax[2], k[2] * err[2])))
         prev = self._prev_rates
         self._prev_rates = meas
         torque = [0.0, 0.0, 0.0]

@@ -182,3 +182,33 @@ def test_takeoff_flag_must_be_a_bool():
     with pytest.raises(AutopilotTypeError, match=r"takeoff must be a bool"):
         McPositionControl().step(DT, position=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0),
                                  position_sp=(0.0, 0.0, -10.0), yaw_sp=0.0, takeoff="yes")  # type: ignore[arg-type]
+
+
+def _reference_mix(thrust, roll, pitch, yaw):
+    """The mixer as a loop over QUAD_X_MIX (the form it is written out from)."""
+    from autopilot.mc_control import QUAD_X_MIX as mix
+
+    rp = [thrust + c[0] * roll + c[1] * pitch for c in mix]
+    lo, hi = min(rp), max(rp)
+    if hi - lo > 1.0:
+        k = 1.0 / (hi - lo)
+        rp = [thrust + k * (m - thrust) for m in rp]
+        lo, hi = min(rp), max(rp)
+    shift = (1.0 - hi) if hi > 1.0 else ((-lo) if lo < 0.0 else 0.0)
+    rp = [m + shift for m in rp]
+    y_hi, y_lo = math.inf, -math.inf
+    for m, c in zip(rp, mix, strict=True):
+        if c[2] > 0.0:
+            y_hi, y_lo = min(y_hi, 1.0 - m), max(y_lo, -m)
+        else:
+            y_hi, y_lo = min(y_hi, m), max(y_lo, m - 1.0)
+    y = max(y_lo, min(y_hi, yaw)) if y_lo <= y_hi else 0.0
+    return tuple(min(1.0, max(0.0, m + c[2] * y)) for m, c in zip(rp, mix, strict=True))
+
+
+def test_mixer_matches_the_coefficient_table_exactly():
+    rng = np.random.default_rng(3)
+    for scale in (0.05, 0.5, 2.0):  # inside the range, partly and fully saturated
+        for row in rng.uniform(-1.0, 1.0, size=(3000, 4)):
+            args = (0.5 + 0.7 * row[0], scale * row[1], scale * row[2], scale * row[3])
+            assert mix_quad_x(*args) == _reference_mix(*args)
