@@ -103,7 +103,8 @@ class Sphere(_Inflatable):
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         c = np.asarray(self.center)
-        return c - self.radius, c + self.radius
+        r = self.radius + self.inflation
+        return c - r, c + r
 
 
 @dataclass(frozen=True)
@@ -142,8 +143,8 @@ class VerticalCylinder(_Inflatable):
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         x, y = self.center_xy
-        r = self.radius
-        return np.array([x - r, y - r, self.z_min]), np.array([x + r, y + r, self.z_max])
+        r, d = self.radius + self.inflation, self.inflation
+        return np.array([x - r, y - r, self.z_min - d]), np.array([x + r, y + r, self.z_max + d])
 
 
 @dataclass(frozen=True)
@@ -173,7 +174,8 @@ class Box(_Inflatable):
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.asarray(self.lo), np.asarray(self.hi)
+        d = self.inflation
+        return np.asarray(self.lo) - d, np.asarray(self.hi) + d
 
 
 def _check_obstacles(obstacles: Iterable[object]) -> tuple[Obstacle, ...]:

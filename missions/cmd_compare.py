@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .compare import format_table, load_run, write_json, write_plots
+from .compare import check_outputs, format_table, load_run, write_json, write_plots
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -18,12 +18,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "min airspeed and min inter-vehicle distance per run directory of `dngvf run`.",
     )
     p.add_argument("runs", nargs="+", type=Path, metavar="DIR", help="run directories")
-    p.add_argument("--plots", type=Path, metavar="DIR", help="write PNG figures into DIR")
-    p.add_argument("--json", type=Path, metavar="PATH", help="write the table as JSON")
+    p.add_argument("--plots", type=Path, metavar="DIR",
+                   help="write PNG figures into DIR (refused if they exist there)")
+    p.add_argument("--json", type=Path, metavar="PATH",
+                   help="write the table as JSON (refused if PATH exists)")
     p.set_defaults(func=run_compare)
 
 
 def compare(dirs: list[Path], plots: Path | None = None, json_path: Path | None = None) -> int:
+    check_outputs(plots, json_path)  # refused before anything is read or written
     runs = [load_run(d) for d in dirs]
     print(format_table(runs))
     if json_path is not None:

@@ -19,6 +19,26 @@ from .plan_config import PlanConfig, load_plan
 
 PLANS_DIR = Path(__file__).resolve().parent / "plans"
 NOT_CLEAR = 3
+PLOT_SUFFIXES = ("top", "3d", "profiles", "clearance")  # NAME-<suffix>.png, missions/plan_plots.py
+
+
+def plot_paths(outdir: Path, cfg: PlanConfig) -> list[Path]:
+    """The figures ``--plots`` writes for ``cfg``."""
+    return [outdir / f"{cfg.name}-{suffix}.png" for suffix in PLOT_SUFFIXES]
+
+
+def check_outputs(cfg: PlanConfig, plots: Path | None, json_path: Path | None) -> None:
+    """Refuse outputs that exist (before planning): nothing already written is overwritten."""
+    if json_path is not None and json_path.exists():
+        raise FileExistsError(f"{json_path}: exists; it is never overwritten — choose another --json "
+                              f"or remove it")
+    if plots is not None:
+        if plots.exists() and not plots.is_dir():
+            raise FileExistsError(f"{plots}: exists and is not a directory; choose another --plots")
+        there = [q.name for q in plot_paths(plots, cfg) if q.exists()]
+        if there:
+            raise FileExistsError(f"{plots}: already holds {', '.join(there)}; figures are never "
+                                  f"overwritten — choose another --plots or remove them")
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -31,8 +51,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "missions/plans/.",
     )
     p.add_argument("mission", metavar="MISSION.toml", help="mission file (or a missions/plans/ name)")
-    p.add_argument("--plots", type=Path, metavar="DIR", help="write PNG figures into DIR")
-    p.add_argument("--json", type=Path, metavar="PATH", help="write the result as JSON")
+    p.add_argument("--plots", type=Path, metavar="DIR",
+                   help="write PNG figures into DIR (refused if they exist there)")
+    p.add_argument("--json", type=Path, metavar="PATH",
+                   help="write the result as JSON (refused if PATH exists)")
     p.add_argument("--max-iterations", type=int, metavar="N", help="override planning.max_iterations")
     p.set_defaults(func=run_plan)
 
@@ -47,6 +69,7 @@ def resolve(name: str) -> Path:
 
 def run_plan(args: argparse.Namespace) -> int:
     cfg = load_plan(resolve(args.mission))
+    check_outputs(cfg, args.plots, args.json)
     st = cfg.settings
     if args.max_iterations is not None:
         if args.max_iterations < 0:
@@ -146,5 +169,7 @@ def result_dict(cfg: PlanConfig, res: PlanResult) -> dict[str, Any]:
 
 
 def write_json(path: Path, cfg: PlanConfig, res: PlanResult) -> None:
+    if path.exists():
+        raise FileExistsError(f"{path}: exists; it is never overwritten — choose another --json")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result_dict(cfg, res), indent=2) + "\n")

@@ -6,6 +6,10 @@
 * ``trajectories_3d.png`` — the same in 3-D over the surface;
 * ``errors_es.png`` — mean‖e_s‖ versus formation time, one line per run;
 * ``errors_ec.png`` — mean|e_c1| and mean|e_c2| versus formation time, one line per run.
+
+A mission with obstacles has them drawn in both trajectory figures, and its table has a column of
+``metrics.min_obstacle_distance_m``. Existing outputs are never overwritten: :func:`check_outputs`
+refuses a JSON path or a figure that exists, before anything is written.
 """
 
 from __future__ import annotations
@@ -20,14 +24,38 @@ from typing import Any
 
 import numpy as np
 
+from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
+
 from .flight_config import FlightMission, parse_flight
 
-__all__ = ["CompareError", "RunRecord", "format_table", "load_run", "table_rows", "write_json",
-           "write_plots"]
+__all__ = ["PLOT_NAMES", "CompareError", "OutputExistsError", "RunRecord", "check_outputs",
+           "draw_obstacles_3d", "draw_obstacles_top", "format_table", "load_run", "table_rows",
+           "write_json", "write_plots"]
+
+PLOT_NAMES = ("trajectories_top.png", "trajectories_3d.png", "errors_es.png", "errors_ec.png")
 
 
 class CompareError(ValueError):
     """A directory is not a readable run (no summary, unreadable log)."""
+
+
+class OutputExistsError(CompareError):
+    """An output (the JSON file, a figure) exists already; it is never overwritten silently."""
+
+
+def check_outputs(plots: Path | str | None = None, json_path: Path | str | None = None) -> None:
+    """Refuse outputs that exist (call before writing anything)."""
+    if json_path is not None and Path(json_path).exists():
+        raise OutputExistsError(f"{json_path}: exists; it is never overwritten — choose another --json "
+                                f"or remove it")
+    if plots is not None:
+        d = Path(plots)
+        if d.exists() and not d.is_dir():
+            raise OutputExistsError(f"{d}: exists and is not a directory; choose another --plots")
+        there = [n for n in PLOT_NAMES if (d / n).exists()]
+        if there:
+            raise OutputExistsError(f"{d}: already holds {', '.join(there)}; figures are never "
+                                    f"overwritten — choose another --plots or remove them")
 
 
 @dataclass(frozen=True)
@@ -107,7 +135,8 @@ def load_run(path: Path | str) -> RunRecord:
 
 # -- table ---------------------------------------------------------------------------------------
 
-_TABLE_KEYS = ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min_distance_m")
+_TABLE_KEYS = ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min_distance_m",
+               "min_obstacle_distance_m")
 
 
 def table_rows(runs: Sequence[RunRecord]) -> list[dict[str, Any]]:
@@ -128,9 +157,11 @@ def _cell(x: object, fmt: str) -> str:
 
 def format_table(runs: Sequence[RunRecord]) -> str:
     rows = table_rows(runs)
+    obst = any(r["min_obstacle_distance_m"] is not None for r in rows)  # a mission with obstacles
     head = (f"{'run':<28} {'field':<6} {'n':>2} {'window [s]':>12} {'avg‖e_s‖ m':>11} {'avg|e_c1|':>10} "
-            f"{'avg|e_c2|':>10} {'bank°':>6} {'min TAS':>7} {'min d m':>7} {'sim s':>6} {'wall s':>6} "
-            f"{'RTF':>5}  status")
+            f"{'avg|e_c2|':>10} {'bank°':>6} {'min TAS':>7} {'min d m':>7} "
+            + (f"{'obst m':>7} " if obst else "")
+            + f"{'sim s':>6} {'wall s':>6} {'RTF':>5}  status")
     lines = [head, "-" * len(head)]
     for r in rows:
         w = r["window_s"]
@@ -141,15 +172,18 @@ def format_table(runs: Sequence[RunRecord]) -> str:
             f"{_cell(r['avg_es'], '.3f'):>11} {_cell(r['avg_ec1'], '.4f'):>10} "
             f"{_cell(r['avg_ec2'], '.4f'):>10} {_cell(r['max_bank_deg'], '.1f'):>6} "
             f"{_cell(r['min_airspeed_m_s'], '.1f'):>7} {_cell(r['min_distance_m'], '.1f'):>7} "
-            f"{_cell(r['sim_time_s'], '.0f'):>6} {_cell(r['wall_time_s'], '.1f'):>6} "
+            + (f"{_cell(r['min_obstacle_distance_m'], '.2f'):>7} " if obst else "")
+            + f"{_cell(r['sim_time_s'], '.0f'):>6} {_cell(r['wall_time_s'], '.1f'):>6} "
             f"{_cell(r['real_time_factor'], '.1f'):>5}  {r['status']}")
     lines.append("window: seconds of formation flight (from its start); avg = time average of the team "
-                 "mean; e_c in units of τ")
+                 "mean; e_c in units of τ"
+                 + ("; obst: least signed distance of any vehicle to any obstacle" if obst else ""))
     return "\n".join(lines)
 
 
 def write_json(path: Path | str, runs: Sequence[RunRecord]) -> Path:
     p = Path(path)
+    check_outputs(json_path=p)
     p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text(json.dumps({"runs": table_rows(runs)}, indent=2) + "\n", encoding="utf-8")
     return p
@@ -177,6 +211,66 @@ def _strip(mission: FlightMission, n_r: int = 600) -> tuple[np.ndarray, np.ndarr
     return ref, e1, e2, s
 
 
+_OBSTACLE_COLORS = {Box: "tab:brown", VerticalCylinder: "tab:red", Sphere: "tab:purple"}
+
+
+def _obstacle_color(o: Obstacle) -> str:
+    return _OBSTACLE_COLORS.get(type(o), "0.3")
+
+
+def draw_obstacles_top(ax: Any, obstacles: Sequence[Obstacle]) -> list[Any]:
+    """Footprints seen from above (box: its rectangle, cylinder: its disc, sphere: its largest
+    circle, dashed), each named; returns the patches, one per obstacle, in order."""
+    from matplotlib.patches import Circle as CirclePatch
+    from matplotlib.patches import Rectangle
+
+    patches = []
+    for o in obstacles:
+        c = _obstacle_color(o)
+        if isinstance(o, Box):
+            patch = Rectangle(o.lo[:2], o.hi[0] - o.lo[0], o.hi[1] - o.lo[1], color=c, alpha=0.7)
+        elif isinstance(o, VerticalCylinder):
+            patch = CirclePatch(o.center_xy, o.radius, color=c, alpha=0.8)
+        elif isinstance(o, Sphere):
+            patch = CirclePatch(o.center[:2], o.radius, facecolor="none", edgecolor=c, ls="--", lw=1.2)
+        else:  # any other Obstacle: its bounding box
+            lo, hi = o.bounds
+            patch = Rectangle(lo[:2], hi[0] - lo[0], hi[1] - lo[1], facecolor="none", edgecolor=c)
+        ax.add_patch(patch)
+        lo, hi = o.bounds
+        ax.annotate(o.name, (0.5 * (lo[0] + hi[0]), hi[1]), fontsize=7, ha="center", va="bottom",
+                    xytext=(0, 2), textcoords="offset points")
+        patches.append(patch)
+    return patches
+
+
+def draw_obstacles_3d(ax: Any, obstacles: Sequence[Obstacle]) -> list[Any]:
+    """The obstacles as translucent solids on a 3-D axes; returns one artist per obstacle."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    artists = []
+    for o in obstacles:
+        c = _obstacle_color(o)
+        if isinstance(o, Sphere):
+            u, w = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
+            art = ax.plot_surface(o.center[0] + o.radius * np.cos(u) * np.sin(w),
+                                  o.center[1] + o.radius * np.sin(u) * np.sin(w),
+                                  o.center[2] + o.radius * np.cos(w), color=c, alpha=0.4, lw=0)
+        elif isinstance(o, VerticalCylinder):
+            t, z = np.meshgrid(np.linspace(0, 2 * np.pi, 24), [o.z_min, o.z_max])
+            art = ax.plot_surface(o.center_xy[0] + o.radius * np.cos(t),
+                                  o.center_xy[1] + o.radius * np.sin(t), z, color=c, alpha=0.5, lw=0)
+        else:  # a box (any other obstacle: its bounding box)
+            (x0, y0, z0), (x1, y1, z1) = o.bounds
+            v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
+                          [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]])
+            faces = [[0, 1, 2, 3], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 3, 7, 4]]
+            art = Poly3DCollection([v[f] for f in faces], color=c, alpha=0.35)
+            ax.add_collection3d(art)
+        artists.append(art)
+    return artists
+
+
 def _snapshot_instants(run: RunRecord, count: int = 4) -> list[float]:
     t = run.t_form[np.isfinite(run.t_form)]
     if t.size == 0:
@@ -201,10 +295,12 @@ def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
     import matplotlib.pyplot as plt
 
     out = Path(out_dir)
+    check_outputs(plots=out)
     out.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
     mission = next((m for r in runs if (m := r.mission()) is not None), None)
     strip = _strip(mission) if mission is not None else None
+    obstacles = mission.obstacles if mission is not None else ()
 
     # top view, one panel per run
     ncol = len(runs)
@@ -214,6 +310,7 @@ def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
             ref, e1, e2, _ = strip
             ax.fill(np.r_[e1[:, 0], e2[::-1, 0]], np.r_[e1[:, 1], e2[::-1, 1]], color="0.9", zorder=0)
             ax.plot(ref[:, 0], ref[:, 1], color="0.5", lw=0.8, ls="--", label="reference")
+        draw_obstacles_top(ax, obstacles)
         for i in np.unique(run.vehicle):
             m = run.vehicle == i
             ax.plot(run.enu[m, 0], run.enu[m, 1], lw=0.6, color=f"C{i % 10}")
@@ -240,6 +337,7 @@ def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
             _, e1, e2, _ = strip
             xs = np.stack([e1[::6], e2[::6]])
             ax.plot_surface(xs[..., 0], xs[..., 1], xs[..., 2], color="0.8", alpha=0.35, lw=0)
+        draw_obstacles_3d(ax, obstacles)
         for i in np.unique(run.vehicle):
             m = run.vehicle == i
             ax.plot(run.enu[m, 0], run.enu[m, 1], run.enu[m, 2], lw=0.6, color=f"C{i % 10}")

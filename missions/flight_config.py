@@ -376,6 +376,9 @@ class _T(_Table):
         return FlightConfigError(self.path, self.key(name), reason)
 
     def sub(self, name: str, default: object = ...) -> _T:
+        if default is ... and name not in self.data:
+            self.seen.add(name)
+            raise self.error(name, "missing required table")
         val = self.raw(name, default)
         if not isinstance(val, dict):
             raise self.error(name, f"must be a table, got {type(val).__name__}")
@@ -402,11 +405,17 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
         reference = tuple(tuple(float(x) for x in row) for row in APPENDIX_B_POINTS)
         ref_name = "appendix-b"
     else:
+        def numeric(row: object) -> bool:
+            return isinstance(row, list) and all(
+                isinstance(x, int | float) and not isinstance(x, bool) for x in row)
+
+        if not isinstance(ref_raw, list) or not all(numeric(row) for row in ref_raw):
+            raise st.error("reference", f"expected \"appendix-b\" or a list of [x, y, z] points "
+                           f"(numbers), got {ref_raw!r}")
         try:
             arr = np.asarray(ref_raw, dtype=float)
-        except (TypeError, ValueError):
-            raise st.error("reference", f"expected \"appendix-b\" or a list of [x, y, z] points, "
-                           f"got {ref_raw!r}") from None
+        except ValueError:  # ragged rows
+            raise st.error("reference", f"expected a list of [x, y, z] points, got {ref_raw!r}") from None
         if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] < 2 or not np.all(np.isfinite(arr)):
             raise st.error("reference", f"expected a list of at least two finite [x, y, z] points, "
                            f"got shape {arr.shape}")

@@ -22,6 +22,7 @@ import os
 import platform
 import struct
 import time
+import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
@@ -96,13 +97,26 @@ def prepare_run_dir(path: Path | str) -> Path:
     return p
 
 
+_PYPROJECT = Path(__file__).resolve().parents[1] / "pyproject.toml"
+
+
+def _source_version() -> str:
+    """dngvf's version when run from a source tree that is not installed (pyproject.toml)."""
+    try:
+        with _PYPROJECT.open("rb") as fh:
+            version = tomllib.load(fh)["project"]["version"]
+    except (OSError, KeyError, TypeError, tomllib.TOMLDecodeError):
+        return "not installed"
+    return f"{version} (source tree)"
+
+
 def package_versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
     for name in ("dngvf", "numpy", "scipy", "jsbsim", "pymavlink", "matplotlib"):
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
-            out[name] = "not installed"
+            out[name] = _source_version() if name == "dngvf" else "not installed"
     return out
 
 
@@ -400,7 +414,7 @@ class FlightLog:
             es = math.sqrt(sum(x * x for x in tk.e_s))
             row += [_f(x) for x in tk.velocity_cmd_enu] + [_f(x) for x in tk.position_enu_m]
             row += [_f(x, ".6f") for x in tk.tau] + [_f(x) for x in tk.e_s] + [_f(es)]
-            row += [_f(x, ".6f") for x in tk.e_c]
+            row += [_f(x, ".9g") for x in tk.e_c]  # e_c decays to 1e-12: significant digits
         else:
             row += [""] * 13
         self._csv.writerow(row)

@@ -52,6 +52,27 @@ def test_compare_command_table_json_plots(paper_dir: Path, tmp_path: Path,
     assert format_table(runs).count("\n") == 4  # header, rule, two runs, note
 
 
+def test_compare_never_overwrites_its_outputs(paper_dir: Path, tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    run = str(paper_dir / "dngvf")
+    (tmp_path / "c.json").write_text("mine")
+    assert main(["compare", run, "--json", str(tmp_path / "c.json")]) == 1
+    err = capsys.readouterr()
+    assert "c.json: exists; it is never overwritten" in err.err and err.out == ""  # before the table
+    assert (tmp_path / "c.json").read_text() == "mine"
+    plots = tmp_path / "p"
+    plots.mkdir()
+    (plots / "errors_es.png").write_bytes(b"mine")
+    assert main(["compare", run, "--plots", str(plots), "--json", str(tmp_path / "new.json")]) == 1
+    assert "already holds errors_es.png" in capsys.readouterr().err
+    assert sorted(q.name for q in plots.iterdir()) == ["errors_es.png"]
+    assert (plots / "errors_es.png").read_bytes() == b"mine" and not (tmp_path / "new.json").exists()
+    (plots / "other.txt").write_text("unrelated")  # a directory with other files is fine
+    (plots / "errors_es.png").unlink()
+    assert main(["compare", run, "--plots", str(plots)]) == 0
+    assert len(list(plots.glob("*.png"))) == 4 and (plots / "other.txt").read_text() == "unrelated"
+
+
 def test_compare_refuses_a_directory_that_is_not_a_run(tmp_path: Path,
                                                        capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(CompareError, match=r"no summary\.json"):

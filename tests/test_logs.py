@@ -15,7 +15,14 @@ from pymavlink.dialects.v20 import common as mavlink
 from missions.cli import main
 from missions.client import Stage
 from missions.flight_config import load_flight, resolve_mission
-from missions.logs import CSV_COLUMNS, RunDirExistsError, RunStatus, TlogWriter, prepare_run_dir
+from missions.logs import (
+    CSV_COLUMNS,
+    RunDirExistsError,
+    RunStatus,
+    TlogWriter,
+    package_versions,
+    prepare_run_dir,
+)
 from missions.runner import Runner, make_link
 
 
@@ -76,6 +83,62 @@ def test_interrupted_run_leaves_readable_logs(tmp_path: Path, exc: type[BaseExce
         while (msg := mlog.recv_match()) is not None:
             types.add(msg.get_type())
         assert "BAD_DATA" not in types and {"HEARTBEAT", "NAMED_VALUE_FLOAT"} <= types
+
+
+def test_ctrl_c_on_the_command_leaves_readable_logs(tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen(  # SIGINT as a terminal sends it (a default handler in the child)
+        [sys.executable, "-m", "missions.cli", "run", "sitl_8vtol", "--out", str(out), "--vehicles", "2",
+         "--duration", "400", "--quiet"], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                s = json.loads((out / "summary.json").read_text())
+            except (OSError, ValueError):
+                s = {}
+            if (s.get("sim_time_s") or 0.0) >= 50.0:  # formation flight under way
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the flight ended before it could be interrupted"
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert "interrupted: logs kept in" in stderr and "Traceback" not in stderr and stdout == ""
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "interrupted" and s["complete"] is False and s["error"] == "interrupted (Ctrl-C)"
+    assert 50.0 <= s["sim_time_s"] < 434.0 and s["formation_time_s"] > 10.0
+    with (out / "log.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0]) == CSV_COLUMNS and all(len(r) == len(CSV_COLUMNS) for r in rows)
+    assert float(rows[-1]["time_s"]) == pytest.approx(s["sim_time_s"], abs=0.25)
+    for i in range(2):
+        mlog = mavutil.mavlink_connection(str(out / f"vehicle{i}.tlog"))
+        types = set()
+        while (msg := mlog.recv_match()) is not None:
+            types.add(msg.get_type())
+        assert "BAD_DATA" not in types and {"HEARTBEAT", "NAMED_VALUE_FLOAT"} <= types
+
+
+def test_package_versions_name_the_project() -> None:
+    import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    version = tomllib.loads((root / "pyproject.toml").read_text())["project"]["version"]
+    v = package_versions()
+    assert v["dngvf"].startswith(version)  # installed, or this source tree
+    assert {"python", "numpy", "scipy", "jsbsim", "pymavlink", "matplotlib"} <= set(v)
 
 
 def test_summary_exists_while_flying(tmp_path: Path) -> None:

@@ -140,6 +140,27 @@ def test_inflation_is_the_exact_offset():
     assert np.allclose(c.signed_distance([[0, 0, 13.0], [4, 0, 5]]), [1.0, 1.0])
 
 
+@pytest.mark.parametrize("shape", [Box((0, 0, 0), (1, 2, 3)), Sphere((1, -2, 3), 1.5),
+                                   VerticalCylinder((4, 5), 1.0, z_max=10.0, z_min=2.0)])
+def test_bounds_are_the_tight_box_of_the_inflated_shape(shape):
+    for d in (0.0, 2.0):
+        o = shape.inflated(d)
+        lo, hi = o.bounds
+        mid = 0.5 * (lo + hi)
+        for axis in range(3):
+            for side, out in ((lo, -1.0), (hi, 1.0)):
+                p = mid.copy()
+                p[axis] = side[axis]
+                q = p.copy()
+                q[axis] += out * 0.01
+                # each face of the bounding box touches the inflated shape, and just past it is outside
+                assert o.signed_distance(p[None])[0] == pytest.approx(0.0, abs=1e-12), (d, axis)
+                assert o.signed_distance(q[None])[0] == pytest.approx(0.01, abs=1e-12), (d, axis)
+        inside = RNG.uniform(lo - 3.0, hi + 3.0, size=(4000, 3))
+        inside = inside[o.signed_distance(inside) <= 0]
+        assert inside.size and np.all((inside >= lo) & (inside <= hi))
+
+
 def test_many_obstacles():
     obs = [Sphere((0, 0, 0), 1.0, name="a"), Box((5, -1, -1), (7, 1, 1), name="b")]
     p = np.array([[3.0, 0, 0], [0, 0, 0]])

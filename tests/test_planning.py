@@ -16,7 +16,7 @@ from guidance.obstacles import Box, VerticalCylinder
 from guidance.planning import PlanSettings, _Planner, plan_surface, surface_clearance
 from guidance.ptframe import PTFrameSurface, appendix_b_surface
 from missions.cli import main
-from missions.cmd_plan import PLANS_DIR
+from missions.cmd_plan import PLANS_DIR, plot_paths
 from missions.plan_config import PlanConfigError, load_plan
 
 MISSION = PLANS_DIR / "gap_8vtol_obstacles.toml"
@@ -260,6 +260,25 @@ def test_cli_plots(tmp_path):
     assert rc == 0
     names = sorted(p.name for p in (tmp_path / "fig").glob("*.png"))
     assert names == ["t-plan-3d.png", "t-plan-clearance.png", "t-plan-profiles.png", "t-plan-top.png"]
+    # what the command refuses to overwrite is what it writes
+    cfg = load_plan(tmp_path / "p.toml")
+    assert sorted(q.name for q in plot_paths(tmp_path / "fig", cfg)) == names
+
+
+def test_cli_never_overwrites_its_outputs(tmp_path, capsys):
+    path = _write(tmp_path, SMALL)
+    (tmp_path / "plan.json").write_text("mine")
+    assert main(["plan", str(path), "--json", str(tmp_path / "plan.json")]) == 1
+    cap = capsys.readouterr()
+    assert "plan.json: exists; it is never overwritten" in cap.err and cap.out == ""  # before planning
+    assert (tmp_path / "plan.json").read_text() == "mine"
+    fig = tmp_path / "fig"
+    fig.mkdir()
+    (fig / "t-plan-top.png").write_bytes(b"mine")
+    assert main(["plan", str(path), "--plots", str(fig)]) == 1
+    assert "already holds t-plan-top.png" in capsys.readouterr().err
+    assert [q.name for q in fig.iterdir()] == ["t-plan-top.png"]
+    assert (fig / "t-plan-top.png").read_bytes() == b"mine"
 
 
 def test_cli_infeasible_exits_3_with_report(tmp_path, capsys):

@@ -107,6 +107,30 @@ def test_summary_keys_and_metrics(run_dir: tuple[Path, list[Progress]]) -> None:
     assert s["mission_config"]["team"]["vehicles"] == N
 
 
+def test_csv_reproduces_the_summary_averages(run_dir: tuple[Path, list[Progress]]) -> None:
+    out, _ = run_dir
+    m = json.loads((out / "summary.json").read_text())["metrics"]
+    with (out / "log.csv").open(newline="") as fh:
+        form = [r for r in csv.DictReader(fh) if r["t_formation_s"] != ""]
+    lo, hi = m["window_s"]
+    ticks: dict[float, list[dict[str, str]]] = {}
+    for r in form:
+        if lo - 1e-6 <= float(r["t_formation_s"]) <= hi + 1e-6:
+            ticks.setdefault(float(r["t_formation_s"]), []).append(r)
+    t = sorted(ticks)
+    assert len(t) == round((hi - lo) * 5) + 1 and all(len(ticks[k]) == N for k in t)
+
+    def avg(col: str) -> float:
+        y = [sum(abs(float(r[col])) for r in ticks[k]) / N for k in t]
+        return sum(0.5 * (t[i + 1] - t[i]) * (y[i + 1] + y[i]) for i in range(len(t) - 1)) / (t[-1] - t[0])
+
+    # the CSV keeps e_c's significant digits: under DNGVF e_c2 decays to round-off (≈ 1e-13)
+    assert 0 < m["avg_ec2"] < 1e-9
+    assert avg("ec2") == pytest.approx(m["avg_ec2"], rel=1e-6, abs=0.0)
+    assert avg("ec1") == pytest.approx(m["avg_ec1"], rel=1e-6, abs=0.0)
+    assert avg("es_m") == pytest.approx(m["avg_es"], rel=1e-4)  # es_m: 0.1 mm
+
+
 def test_runner_refuses_a_link_of_the_wrong_size(tmp_path: Path) -> None:
     m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(vehicles=2, field=FieldKind.GVF)
     link = make_link(m.with_overrides(vehicles=1))

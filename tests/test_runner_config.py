@@ -77,6 +77,18 @@ def test_minimal_file_gets_every_default(tmp_path: Path) -> None:
      "missing required key"),
     ('[guidance]\nk = [0.002, 0.002, 0.002]\nkc = [0.02, 0.01]\nv = [0.0, -1.0]\nvc = 15.0\nfield = "x"\n',
      "guidance.field", "unknown value"),
+    ("[guidance]\nk = [0.002, 0.002, 0.002]\nkc = [-0.02, 0.01]\nv = [0.0, -1.0]\nvc = 15.0\n", "guidance.kc",
+     "entries must be > 0"),
+    ("[guidance]\nk = [0.002, 0.0, 0.002]\nkc = [0.02, 0.01]\nv = [0.0, -1.0]\nvc = 15.0\n", "guidance.k",
+     "entries must be > 0"),
+    ('[guidance]\nk = [0.002, 0.002, 0.002]\nkc = [0.02, 0.01]\nv = [0.0, -1.0]\nvc = "fast"\n',
+     "guidance.vc", "expected a number, got string"),
+    ("[guidance]\nk = [0.002, 0.002, 0.002]\nkc = [0.02, 0.01]\nv = [0.0, -1.0]\nvc = 15.0\nratee = 5\n",
+     "guidance.ratee", "unknown key"),
+    ("[sim]\nseed = 1.5\n", "sim.seed", "expected an integer"),
+    ("[flight]\naltitude_m = nan\n", "flight.altitude_m", "must be finite"),
+    ('[surface]\nreference = [["0", "0", "0"], [1, 2, 3]]\n', "surface.reference", "(numbers)"),
+    ("[surface]\nreference = [[0, 0, 0], [1, 2]]\n", "surface.reference", "list of [x, y, z] points"),
     ("[flight]\nduration_s = -1.0\n", "flight.duration_s", "must be > 0"),
     ("[metrics]\nsettle_s = 500.0\n", "metrics.settle_s", "must be < flight.duration_s"),
     ("[surface]\nreference = [[0, 0, 0]]\n", "surface.reference", "at least two"),
@@ -100,6 +112,16 @@ def test_bad_files_name_file_key_and_reason(tmp_path: Path, patch: str, key: str
     e = ei.value
     assert e.path == str(p) and e.key == key and reason in e.reason, str(e)
     assert str(e).startswith(f"{p}: {key}: ")
+
+
+@pytest.mark.parametrize("table", ["mission", "team", "guidance"])
+def test_a_missing_required_table_is_named(tmp_path: Path, table: str) -> None:
+    start = MINIMAL.index(f"[{table}]")
+    nxt = MINIMAL.find("\n[", start + 1)
+    p = _write(tmp_path, MINIMAL[:start] + (MINIMAL[nxt + 1:] if nxt >= 0 else ""))
+    with pytest.raises(FlightConfigError) as ei:
+        load_flight(p)
+    assert ei.value.key == table and ei.value.reason == "missing required table"
 
 
 def test_unreadable_and_malformed_files(tmp_path: Path) -> None:

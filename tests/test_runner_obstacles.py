@@ -8,15 +8,21 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from guidance.obstacles import Box, Sphere, VerticalCylinder
+from guidance.planning import surface_clearance
 from missions.cli import main
+from missions.compare import draw_obstacles_3d, draw_obstacles_top, format_table, load_run, write_plots
 from missions.flight_config import FlightConfigError, load_flight, parse_flight, resolve_mission
 from missions.logs import SUMMARY_KEYS, RunStatus, _MetricsAccumulator
 from missions.runner import PlanNotClearError, fly
 
-# 3 vehicles, formation long enough to pass the tower (≈ 37 s), the balloon and the gate (≈ 127 s)
-N, DURATION = 3, 135.0
+# 3 vehicles, formation long enough to pass every obstacle once: the tower (≈ 37 s), the balloon,
+# the gate (≈ 127 s) and the hangar (≈ 159 s)
+N, DURATION = 3, 170.0
+OBSTACLES = {"gate-north", "gate-south", "tower", "hangar", "balloon"}
 
 MINIMAL = """
 [mission]
@@ -53,11 +59,16 @@ def _write(tmp_path: Path, text: str) -> Path:
 
 
 @pytest.fixture(scope="module")
-def summary(tmp_path_factory: pytest.TempPathFactory) -> dict:
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     m = load_flight(resolve_mission("gap_8vtol")).with_overrides(vehicles=N, duration_s=DURATION)
     res = fly(m, tmp_path_factory.mktemp("gap") / "dngvf")
     assert res.status is RunStatus.COMPLETE
-    return json.loads((res.out_dir / "summary.json").read_text())
+    return res.out_dir
+
+
+@pytest.fixture(scope="module")
+def summary(run_dir: Path) -> dict:
+    return json.loads((run_dir / "summary.json").read_text())
 
 
 def test_gap_mission_loads_and_plans_the_strip_it_flies() -> None:
@@ -77,14 +88,65 @@ def test_flight_clears_every_obstacle(summary: dict) -> None:
     assert summary["plan"]["clear"] is True and summary["plan"]["flown_min_clearance_m"] > 8.0
     m = summary["metrics"]
     per = m["obstacle_distances_m"]
-    assert len(per) == N and all(set(d) == {"gate-north", "gate-south", "tower", "hangar", "balloon"}
-                                 for d in per)
+    assert len(per) == N and all(set(d) == OBSTACLES for d in per)
     assert m["min_obstacle_distance_m"] == pytest.approx(min(min(d.values()) for d in per))
     assert m["min_obstacle_distance_m"] > 0, m  # positive under DNGVF
     assert m["min_obstacle_vehicle"] in range(N) and math.isfinite(m["min_obstacle_time_s"])
-    # the team did pass the tower and the gate (the planned strip is 24-26 m wide in the 40 m gap)
+    # the team did pass every obstacle (the planned strip is 24-26 m wide in the 40 m gap; the
+    # balloon floats 37 m above the route, 27 m from it)
     assert min(d["tower"] for d in per) < 15.0
     assert min(min(d["gate-north"], d["gate-south"]) for d in per) < 15.0
+    assert min(d["hangar"] for d in per) < 15.0
+    assert min(d["balloon"] for d in per) < 35.0
+
+
+def test_flown_strip_clears_d_safe_on_a_much_denser_grid() -> None:
+    m = load_flight(resolve_mission("gap_8vtol"))
+    p = m.planned()
+    assert p is not None and m.plan is not None
+    st, s = m.plan.settings, p.surface
+    (a, b), (fa, fb) = s.domain_r, s.domain_f
+    # 4 × 4 the planner's sampling, on the surface flown (the fitted circle, τf in its own units)
+    tr = np.linspace(a, b, 4 * p.result.n_tau_r, endpoint=False)
+    tf = np.linspace(fa, fb, 4 * p.result.n_tau_f, endpoint=False)
+    assert surface_clearance(s, m.obstacles, tr, tf).min() >= st.d_safe
+    assert s.scale(tr).min() >= st.k_min
+    # closed circuit: k, β and their first two derivatives meet across the seam τr = a ≡ b
+    eps = 1e-7 * (b - a)
+    for prof in (s.scale, s.rotation):
+        assert prof.periodic
+        lo, hi = prof.evaluate(np.array([a + eps])), prof.evaluate(np.array([b - eps]))
+        scale = np.abs(prof.evaluate(tr)).max(axis=1) + 1e-12
+        assert np.all(np.abs(lo - hi)[:, 0] <= 1e-4 * scale), prof
+
+
+def test_compare_of_an_obstacle_run_draws_and_tables_them(run_dir: Path, summary: dict,
+                                                          tmp_path: Path) -> None:
+    run = load_run(run_dir)
+    mission = run.mission()
+    assert mission is not None and {o.name for o in mission.obstacles} == OBSTACLES
+    table = format_table([run])
+    assert "obst m" in table and f"{summary['metrics']['min_obstacle_distance_m']:.2f}" in table
+    paths = write_plots(tmp_path / "plots", [run])
+    assert [q.name for q in paths] == ["trajectories_top.png", "trajectories_3d.png", "errors_es.png",
+                                       "errors_ec.png"]
+
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure()
+    ax = fig.add_subplot(1, 2, 1)
+    patches = draw_obstacles_top(ax, mission.obstacles)
+    assert len(patches) == len(mission.obstacles) and list(ax.patches) == patches
+    for o, patch in zip(mission.obstacles, patches, strict=True):
+        # the footprint drawn is the obstacle's: box rectangle, cylinder disc, sphere great circle
+        ext = patch.get_path().get_extents(patch.get_patch_transform())
+        lo, hi = o.bounds
+        assert isinstance(o, Box | VerticalCylinder | Sphere)
+        assert (ext.x0, ext.y0, ext.x1, ext.y1) == pytest.approx((lo[0], lo[1], hi[0], hi[1]), abs=1e-6)
+    assert {t.get_text() for t in ax.texts} == OBSTACLES
+    ax3 = fig.add_subplot(1, 2, 2, projection="3d")
+    assert len(draw_obstacles_3d(ax3, mission.obstacles)) == len(mission.obstacles)
+    plt.close(fig)
 
 
 def test_no_obstacles_no_obstacle_metrics() -> None:
