@@ -126,14 +126,14 @@ class FwAttitudeParams:
     fw_rr_i: float = 0.1  # FW_RR_I [1/rad]
     fw_rr_ff: float = 0.5  # FW_RR_FF [1/(rad/s)]
     fw_rr_imax: float = 0.2  # FW_RR_IMAX [-]
-    fw_pr_p: float = 0.08  # FW_PR_P
-    fw_pr_i: float = 0.1  # FW_PR_I
-    fw_pr_ff: float = 0.5  # FW_PR_FF
-    fw_pr_imax: float = 0.4  # FW_PR_IMAX
-    fw_yr_p: float = 0.05  # FW_YR_P
-    fw_yr_i: float = 0.1  # FW_YR_I
-    fw_yr_ff: float = 0.3  # FW_YR_FF
-    fw_yr_imax: float = 0.2  # FW_YR_IMAX
+    fw_pr_p: float = 0.08  # FW_PR_P [1/(rad/s)]
+    fw_pr_i: float = 0.1  # FW_PR_I [1/rad]
+    fw_pr_ff: float = 0.5  # FW_PR_FF [1/(rad/s)]
+    fw_pr_imax: float = 0.4  # FW_PR_IMAX [-]
+    fw_yr_p: float = 0.05  # FW_YR_P [1/(rad/s)]
+    fw_yr_i: float = 0.1  # FW_YR_I [1/rad]
+    fw_yr_ff: float = 0.3  # FW_YR_FF [1/(rad/s)]
+    fw_yr_imax: float = 0.2  # FW_YR_IMAX [-]
 
     def __post_init__(self) -> None:
         rules = {f.name: _NONNEG for f in fields(self) if f.name not in ("airspeed", "fw_psp_off")}
@@ -189,17 +189,17 @@ class McAttitudeParams:
     mc_pitchrate_max: float = 220.0  # MC_PITCHRATE_MAX [deg/s]
     mc_yawrate_max: float = 200.0  # MC_YAWRATE_MAX [deg/s]
     mc_rollrate_p: float = 0.15  # MC_ROLLRATE_P [1/(rad/s)]
-    mc_rollrate_i: float = 0.2  # MC_ROLLRATE_I
-    mc_rollrate_d: float = 0.003  # MC_ROLLRATE_D
-    mc_rr_int_lim: float = 0.3  # MC_RR_INT_LIM
-    mc_pitchrate_p: float = 0.15  # MC_PITCHRATE_P
-    mc_pitchrate_i: float = 0.2  # MC_PITCHRATE_I
-    mc_pitchrate_d: float = 0.003  # MC_PITCHRATE_D
-    mc_pr_int_lim: float = 0.3  # MC_PR_INT_LIM
-    mc_yawrate_p: float = 0.2  # MC_YAWRATE_P
-    mc_yawrate_i: float = 0.1  # MC_YAWRATE_I
-    mc_yawrate_d: float = 0.0  # MC_YAWRATE_D
-    mc_yr_int_lim: float = 0.3  # MC_YR_INT_LIM
+    mc_rollrate_i: float = 0.2  # MC_ROLLRATE_I [1/rad]
+    mc_rollrate_d: float = 0.003  # MC_ROLLRATE_D [1/(rad/s²)]
+    mc_rr_int_lim: float = 0.3  # MC_RR_INT_LIM [-] of the normalised torque
+    mc_pitchrate_p: float = 0.15  # MC_PITCHRATE_P [1/(rad/s)]
+    mc_pitchrate_i: float = 0.2  # MC_PITCHRATE_I [1/rad]
+    mc_pitchrate_d: float = 0.003  # MC_PITCHRATE_D [1/(rad/s²)]
+    mc_pr_int_lim: float = 0.3  # MC_PR_INT_LIM [-]
+    mc_yawrate_p: float = 0.2  # MC_YAWRATE_P [1/(rad/s)]
+    mc_yawrate_i: float = 0.1  # MC_YAWRATE_I [1/rad]
+    mc_yawrate_d: float = 0.0  # MC_YAWRATE_D [1/(rad/s²)]
+    mc_yr_int_lim: float = 0.3  # MC_YR_INT_LIM [-]
 
     def __post_init__(self) -> None:
         rules = {f.name: _NONNEG for f in fields(self)}
