@@ -17,8 +17,17 @@ import dataclasses
 import os
 import sys
 import time
+from pathlib import Path
+
+# single-threaded BLAS in this process too, as in run_fields' workers: "one field alone" is then
+# timed like each worker's field (the 51 × 51 eigh is slower multi-threaded)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout, uninstalled
 
 from guidance.kinematic import TauIntegrator
 from missions.config import FieldKind, MissionConfig

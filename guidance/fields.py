@@ -46,6 +46,7 @@ from .errors import (
     AssumptionViolation,
     FormationError,
     GuidanceTypeError,
+    NonFiniteError,
     ParameterError,
     ShapeError,
     UnknownFieldError,
@@ -241,6 +242,12 @@ class GuidingField:
         b1 = np.einsum("nd,nd->n", jw, kphi)
         c2 = np.einsum("nd,nd->n", kphi, kphi)
         den2 = a2 - 2.0 * b1 + c2
+        if not np.isfinite(den2.sum()) and not np.all(np.isfinite(den2)):
+            bad = np.flatnonzero(~np.isfinite(den2))
+            raise NonFiniteError(
+                f"xi of robot(s) {bad[:8].tolist()} lies too far from the surface for finite "
+                f"arithmetic: |x - f(tau)| reaches {np.abs(phi[bad[0]]).max():.3g}"
+            )
         delta2 = (self.singular_threshold**2) * a2
         alpha = np.ones(n)
         low = den2 < delta2

@@ -72,7 +72,13 @@ class Graph:
         """Graph from the paper's edge set: ``(i, j)`` means robot ``j`` receives from robot ``i``."""
         n = _count(n)
         a = np.zeros((n, n))
-        for k, e in enumerate(edges):
+        try:
+            items = list(edges)
+        except TypeError as exc:
+            raise GraphError(
+                f"edges must be an iterable of (sender, receiver) pairs, got {type(edges).__name__}"
+            ) from exc
+        for k, e in enumerate(items):
             try:
                 i, j = (int(x) for x in e)
             except (TypeError, ValueError) as exc:
@@ -153,6 +159,8 @@ class Formation:
             m = as_float_array(f"delta{k}", d, (None, None))
             if m.shape[0] != m.shape[1]:
                 raise ShapeError(f"delta{k} must be square (n, n), got {m.shape}")
+            if m.shape[0] == 0:
+                raise ShapeError(f"delta{k} must describe at least one robot, got shape {m.shape}")
             mats.append(m)
         n = mats[0].shape[0]
         for k, m in enumerate(mats, start=1):
@@ -171,6 +179,8 @@ class Formation:
             raise FormationError("from_offsets needs at least one offset vector")
         vecs = [as_float_array(f"d{k}", d, (None,)) for k, d in enumerate(offsets, start=1)]
         n = vecs[0].shape[0]
+        if n == 0:
+            raise ShapeError("d1 must hold one offset per robot, got an empty vector")
         for k, v in enumerate(vecs, start=1):
             if v.shape != (n,):
                 raise ShapeError(f"d{k} has shape {v.shape}, but d1 has {(n,)}")
@@ -178,8 +188,11 @@ class Formation:
 
     @classmethod
     def zeros(cls, n: int, m: int = 2) -> Formation:
-        """All robots at the same virtual coordinates."""
-        return cls(*[np.zeros((n, n))] * m)
+        """All robots at the same virtual coordinates (``n`` robots, ``m`` Δ matrices)."""
+        n = _count(n)
+        if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
+            raise FormationError(f"m must be a positive integer, got {m!r}")
+        return cls(*[np.zeros((n, n))] * int(m))
 
     @property
     def delta1(self) -> np.ndarray:

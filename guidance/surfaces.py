@@ -16,7 +16,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ._validation import as_float_array, positive
-from .errors import GuidanceTypeError, ShapeError
+from .errors import GuidanceTypeError, ParameterError, ShapeError
 
 
 @runtime_checkable
@@ -43,6 +43,12 @@ def dims(surface: object) -> tuple[int, int]:
     if m < 1 or d < 1:
         raise GuidanceTypeError(f"surface dimensions must be >= 1, got n_virtual={m}, n_physical={d}")
     return m, d
+
+
+def _finite(name: str, value: object) -> float:
+    """``value`` as a finite float of any sign (``name`` in the error otherwise)."""
+    arr = as_float_array(name, value, ())
+    return float(arr)
 
 
 def _tau(tau: object, m: int = 2) -> np.ndarray:
@@ -210,11 +216,23 @@ def check_surface(
     evaluation. Raises :class:`SurfaceCheckError` on the first failure; returns the error figures.
     """
     m, d = dims(surface)
+    step = positive("step", step)
+    rtol = positive("rtol", rtol, allow_zero=True)
+    atol = positive("atol", atol, allow_zero=True)
     if tau is None:
+        if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 1:
+            raise ParameterError(f"n_points must be a positive integer, got {n_points!r}")
+        lo, hi = _finite("low", low), _finite("high", high)
+        if not lo < hi:
+            raise ParameterError(f"low must be < high, got low={low!r}, high={high!r}")
+        if rng is not None and not isinstance(rng, np.random.Generator):
+            raise GuidanceTypeError(f"rng must be a numpy Generator, got {type(rng).__name__}")
         gen = rng if rng is not None else np.random.default_rng(0)
-        pts = gen.uniform(low, high, size=(n_points, m))
+        pts = gen.uniform(lo, hi, size=(n_points, m))
     else:
         pts = as_float_array("tau", tau, (None, m))
+        if pts.shape[0] == 0:
+            raise ShapeError("tau must hold at least one point, got shape (0, m)")
     n = pts.shape[0]
     name = type(surface).__name__
     val = np.asarray(surface.f(pts))  # type: ignore[attr-defined]

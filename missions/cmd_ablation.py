@@ -117,6 +117,9 @@ def write_plots(outdir: Path, cfg: MissionConfig, runs: dict[FieldKind, MethodRu
             title=f"{cfg.name}: {kind.value.upper()} (Fig. 12)"))
     out.append(plots.formation_virtual(runs, outdir / f"{cfg.name}-virtual.png", last,
                                        title=f"{cfg.name}: formation in (τr, τf)"))
+    out.append(plots.reference_points_physical(
+        runs, outdir / f"{cfg.name}-reference-points-physical.png",
+        title=f"{cfg.name}: reference points ξ*^ph = f(τ*) (Fig. 13)"))
     out.append(plots.reference_points(runs, outdir / f"{cfg.name}-reference-points.png",
                                       title=f"{cfg.name}: reference points τ* (Fig. 14)"))
     for p in out:

@@ -19,6 +19,7 @@ Any problem (unknown key, wrong type, a Δ that violates (4a)-(4c), a non-positi
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,6 +31,9 @@ import numpy as np
 
 import guidance as g
 from guidance.kinematic import Scheme, TauIntegrator
+
+#: largest record (bytes) a mission may ask the runner for: it keeps every guidance instant
+MAX_RECORD_BYTES = 4e9
 
 
 class MissionConfigError(ValueError):
@@ -323,6 +327,12 @@ def parse_mission(data: dict[str, Any], path: Path | str = "<mission>") -> Missi
     robots = team.integer("robots", minimum=1)
     graph = team.enum("graph", GraphKind, GraphKind.RING)
     team.done()
+    # the runner records 3 (d + m) + 2 numbers per robot and guidance instant
+    record = (duration / dt + 1) * robots * (3 * (surface.d + m) + 2) * 8
+    if record > MAX_RECORD_BYTES:
+        raise guidance.error("dt", f"{dt} s over mission.duration = {duration} s for {robots} robots"
+                             f" would record {record / 1e9:.3g} GB of states; at most"
+                             f" {MAX_RECORD_BYTES / 1e9:g} GB")
 
     gains_t = top.sub("gains")
     gains = Gains(
@@ -465,7 +475,8 @@ def _formation(t: _Table, n: int, m: int) -> tuple[FormationKind, g.Formation]:
             formation = g.Formation(*mats)
         except (ValueError, TypeError) as exc:
             # the message names the offending entry, e.g. "delta1[0, 2] = ... violates (4c)"
-            key = str(exc).split("[", 1)[0] if str(exc).startswith("delta") else "kind"
+            named = re.match(r"delta\d+", str(exc))
+            key = named.group(0) if named else "kind"
             raise t.error(key, f"Δ inconsistent: {exc}") from exc
         t.done()
         return kind, formation

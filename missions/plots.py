@@ -118,24 +118,81 @@ def trajectories(run: MethodRun, surface: object, path: Path, title: str = "",
     return _save(fig, path, ax, title)
 
 
+def reading_view(surface: object, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eye direction and screen-up vector for viewing the team at virtual coordinates ``tau``
+    (n, 2) so that its (τ1, τ2) layout reads as designed, not mirrored.
+
+    Formations are laid out with ``-τ1`` to the right and ``τ2`` up (``glyph_offsets`` and
+    :func:`formation_virtual`). On the surface these are ``-∂F/∂τ1`` and ``∂F/∂τ2`` at the team's
+    mean τ, so the eye must sit on the side of ``right × up = ∂F/∂τ2 × ∂F/∂τ1``; viewed from the
+    other side the letters appear mirrored.
+    """
+    jac = np.asarray(surface.jacobian(tau.mean(axis=0)[None, :]))[0]  # type: ignore[attr-defined]
+    right, up = -jac[:, 0], jac[:, 1]
+    eye = np.cross(right, up)
+    eye /= np.linalg.norm(eye)
+    up = up - (up @ eye) * eye
+    return eye, up / np.linalg.norm(up)
+
+
+def _screen(ax: object, pts: np.ndarray) -> np.ndarray:
+    """Screen coordinates (n, 2) of the 3-D points ``pts`` (n, 3) in ``ax``'s current view."""
+    from mpl_toolkits.mplot3d import proj3d
+
+    sx, sy, _ = proj3d.proj_transform(pts[:, 0], pts[:, 1], pts[:, 2], ax.get_proj())  # type: ignore[attr-defined]
+    return np.column_stack([sx, sy])
+
+
+def draw_formation(ax: object, surface: object, tau: np.ndarray, x: np.ndarray, color: str,
+                   pad: float = 20.0) -> None:
+    """Draw robots at ``x`` (n, 3) with the surface patch around their ``tau`` (n, 2) on the 3-D
+    axes ``ax``: equal scales on the three axes, seen from the side where the formation reads
+    as designed (:func:`reading_view`), with ``∂F/∂τ2`` pointing up on the screen."""
+    margin = 0.15 * (np.ptp(tau, axis=0) + 1e-9) + pad
+    box = ((float(tau[:, 0].min() - margin[0]), float(tau[:, 0].max() + margin[0])),
+           (float(tau[:, 1].min() - margin[1]), float(tau[:, 1].max() + margin[1])))
+    xs, ys, zs = _surface_mesh(surface, box, 25)
+    ax.plot_wireframe(xs, ys, zs, color="0.8", lw=0.3)  # type: ignore[attr-defined]
+    ax.scatter(x[:, 0], x[:, 1], x[:, 2], s=8, color=color)  # type: ignore[attr-defined]
+    # equal scales: a cube around the robots (the patch may leave it)
+    centre = 0.5 * (x.min(axis=0) + x.max(axis=0))
+    half = 0.55 * float(np.max(np.ptp(x, axis=0))) + 1e-9
+    ax.set_xlim(centre[0] - half, centre[0] + half)  # type: ignore[attr-defined]
+    ax.set_ylim(centre[1] - half, centre[1] + half)  # type: ignore[attr-defined]
+    ax.set_zlim(centre[2] - half, centre[2] + half)  # type: ignore[attr-defined]
+    ax.set_box_aspect((1.0, 1.0, 1.0))  # type: ignore[attr-defined]
+    eye, up = reading_view(surface, tau)
+    elev = float(np.degrees(np.arcsin(np.clip(eye[2], -1.0, 1.0))))
+    elev = float(np.clip(elev, -89.5, 89.5))  # matplotlib's view is undefined straight down
+    azim = float(np.degrees(np.arctan2(eye[1], eye[0])))
+    ends = np.stack([centre, centre + half * up])
+
+    def up_angle(roll: float) -> float:
+        ax.view_init(elev=elev, azim=azim, roll=roll)  # type: ignore[attr-defined]
+        s = _screen(ax, ends)
+        d = s[1] - s[0]
+        return float(np.degrees(np.arctan2(d[1], d[0])))
+
+    # turn the view about the eye axis until ∂F/∂τ2 points up the screen (90°)
+    err = up_angle(0.0) - 90.0
+    err = (err + 180.0) % 360.0 - 180.0
+    best = min((err, -err), key=lambda r: abs(((up_angle(r) - 90.0) + 180.0) % 360.0 - 180.0))
+    up_angle(best)
+
+
 def formation_snapshots(run: MethodRun, surface: object, path: Path, instants: Sequence[float],
                         title: str = "") -> Path:
     """The team on the surface at a few instants (Fig. 12): one 3-D panel per instant, with the
-    local patch of the surface around the team's virtual coordinates."""
+    local patch of the surface around the team's virtual coordinates, seen so that the formation
+    reads as designed (:func:`draw_formation`)."""
     res = run.result
     d = res.es.shape[2]
     fig = plt.figure(figsize=(4 * len(instants), 4.2))
     for p, t in enumerate(instants):
         k = int(np.argmin(np.abs(res.times - t)))
         ax = fig.add_subplot(1, len(instants), p + 1, projection="3d")
-        tau = res.states[k, :, d:]
-        pad = 0.15 * (np.ptp(tau, axis=0) + 1e-9) + np.array([20.0, 20.0])
-        box = ((float(tau[:, 0].min() - pad[0]), float(tau[:, 0].max() + pad[0])),
-               (float(tau[:, 1].min() - pad[1]), float(tau[:, 1].max() + pad[1])))
-        xs, ys, zs = _surface_mesh(surface, box, 25)
-        ax.plot_wireframe(xs, ys, zs, color="0.8", lw=0.3)
-        x = res.states[k, :, :3]
-        ax.scatter(x[:, 0], x[:, 1], x[:, 2], s=8, color=_COLORS[run.field])
+        draw_formation(ax, surface, res.states[k, :, d:], res.states[k, :, :3],
+                       _COLORS[run.field])
         ax.set_title(f"t = {res.times[k]:.0f} s", fontsize=9)
         ax.set_axis_off()
     if title:
@@ -164,19 +221,21 @@ def formation_virtual(runs: Mapping[FieldKind, MethodRun], path: Path, instant: 
     return _save(fig, path)
 
 
-def reference_points(runs: Mapping[FieldKind, MethodRun], path: Path, title: str = "") -> Path:
-    """Each robot's reference virtual coordinates ``τ* = τ - Δ*`` minus the team mean, versus
-    time (Fig. 14): they collapse onto 0 exactly when the formation is reached (Lemma 2)."""
+def _reference_panels(runs: Mapping[FieldKind, MethodRun], path: Path, physical: bool,
+                      title: str) -> Path:
     first = next(iter(runs.values())).result
     d = first.es.shape[2]
-    m = first.ec.shape[2]
-    fig, axes = plt.subplots(m, len(runs), figsize=(3.6 * len(runs), 2.4 * m), squeeze=False,
-                             sharex=True)
+    cols = slice(0, d) if physical else slice(d, None)
+    rows = d if physical else first.ec.shape[2]
+    names = ([f"x{k + 1}* - mean [m]" for k in range(d)] if physical
+             else [f"τ{k + 1}* - mean" for k in range(rows)])
+    fig, axes = plt.subplots(rows, len(runs), figsize=(3.6 * len(runs), 2.4 * rows),
+                             squeeze=False, sharex=True)
     for col, (kind, run) in enumerate(runs.items()):
         res = run.result
-        star = res.xi_star[:, :, d:]
+        star = res.xi_star[:, :, cols]
         rel = star - star.mean(axis=1, keepdims=True)
-        for k in range(m):
+        for k in range(rows):
             ax = axes[k, col]
             ax.plot(res.times, rel[:, :, k], lw=0.5, color=_COLORS[kind])
             ax.set_ylim(np.percentile(rel[:, :, k], [0.5, 99.5]) * 1.2 + np.array([-1e-3, 1e-3]))
@@ -184,8 +243,22 @@ def reference_points(runs: Mapping[FieldKind, MethodRun], path: Path, title: str
             if k == 0:
                 ax.set_title(_label(kind), fontsize=9)
             if col == 0:
-                ax.set_ylabel(f"τ{k + 1}* - mean")
+                ax.set_ylabel(names[k])
         axes[-1, col].set_xlabel("t [s]")
     if title:
         fig.suptitle(title)
     return _save(fig, path)
+
+
+def reference_points(runs: Mapping[FieldKind, MethodRun], path: Path, title: str = "") -> Path:
+    """Each robot's reference virtual coordinates ``τ* = τ - Δ*`` minus the team mean, versus
+    time (Fig. 14): they collapse onto 0 exactly when the formation is reached (Lemma 2)."""
+    return _reference_panels(runs, path, physical=False, title=title)
+
+
+def reference_points_physical(runs: Mapping[FieldKind, MethodRun], path: Path,
+                              title: str = "") -> Path:
+    """Each robot's reference point on the surface ``ξ*^ph = f(τ*)`` minus the team mean, per
+    coordinate versus time (Fig. 13): the spread of the reference points in metres, 0 when they
+    coincide (the formation is reached, Lemma 2)."""
+    return _reference_panels(runs, path, physical=True, title=title)

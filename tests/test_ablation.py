@@ -91,6 +91,8 @@ def test_cli_ablation_plots(tmp_path):
     names = sorted(p.name for p in plots.glob("*.png"))
     assert "ablation-uniform-errors.png" in names
     assert "ablation-uniform-dngvf-formation.png" in names
+    assert "ablation-uniform-reference-points-physical.png" in names  # Fig. 13
+    assert "ablation-uniform-reference-points.png" in names  # Fig. 14
     assert all((plots / n).stat().st_size > 1000 for n in names)
 
 
@@ -99,3 +101,27 @@ def test_cli_ablation_rejects_bad_arguments(tmp_path, capsys):
         cli.main(["ablation", "--formation", "square"])
     assert cli.main(["ablation", "--mission", str(_small_mission(tmp_path)), "--jobs", "0"]) == 1
     assert "--jobs" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("tau_f", [400.0, 900.0, 1400.0, 1900.0])
+def test_formation_snapshots_read_as_designed_not_mirrored(tau_f):
+    # the TAES lettering on each face of the Appendix A rectangle tube (τf corners at 0, 800,
+    # 1000, 1800): on screen the glyph's columns must run left to right and its rows top to
+    # bottom; seen from the other side of the surface the letters are mirrored
+    import matplotlib.pyplot as plt
+
+    from guidance.ptframe import appendix_a_surface
+    from missions import plots
+
+    offsets = load_bundled("ablation-taes").phases[0].formation.offsets()
+    offsets -= offsets.mean(axis=1, keepdims=True)
+    surface = appendix_a_surface()
+    tau = np.column_stack([-2500.0 + offsets[0], tau_f + offsets[1]])
+    fig = plt.figure()
+    ax = fig.add_subplot(projection="3d")
+    plots.draw_formation(ax, surface, tau, surface.f(tau), "k")
+    screen = plots._screen(ax, surface.f(tau))
+    plt.close(fig)
+    # glyph_offsets: column c at τ1 = -c · spacing, row r at τ2 = -r · spacing
+    assert np.corrcoef(screen[:, 0], -offsets[0])[0, 1] > 0.95
+    assert np.corrcoef(screen[:, 1], offsets[1])[0, 1] > 0.95

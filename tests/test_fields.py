@@ -243,3 +243,37 @@ def test_user_surface_protocol_and_assumption1():
         warnings.simplefilter("error")
         with pytest.raises(g.AssumptionViolation, match=r"robot\(s\) \[1\]"):
             field(xi)
+
+
+@pytest.mark.parametrize("name", g.FIELD_NAMES)
+def test_robot_uses_only_its_state_and_the_tau_it_receives(name):
+    # directed ring: robot i receives from i - 1 only
+    n = 5
+    surf = SURFACES["torus"]
+    graph = g.Graph.ring(n, directed=True)
+    form = g.Formation.from_offsets(np.linspace(0, 1, n), np.linspace(0, 2, n))
+    field = g.make_field(name, surface=surf, graph=graph, formation=form, k=0.2,
+                         kc=(0.5, 0.2), v=(1.0, 0.5), vc=10.0)
+    xi = _state(surf, n, np.random.default_rng(7))
+    base = field(xi)
+    j = 2
+    moved = xi.copy()
+    moved[j, :3] += [0.3, -0.2, 0.1]  # robot j's position: only its own row may change
+    changed = np.flatnonzero(np.any(field(moved) != base, axis=1))
+    assert changed.tolist() == [j]
+    moved = xi.copy()
+    moved[j, 3:] += [0.05, -0.04]  # robot j's τ: its own row and its receiver's (j + 1)
+    changed = np.flatnonzero(np.any(field(moved) != base, axis=1))
+    assert changed.tolist() == [j, j + 1]
+
+
+def test_state_too_far_for_finite_arithmetic_is_refused():
+    field = g.make_field("gvf", surface=g.Cylinder(), graph=g.Graph.ring(3),
+                         formation=g.Formation.zeros(3))
+    xi = np.zeros((3, 5))
+    xi[1, 0] = 1e200  # ‖K φ‖² overflows; the field would silently return 0 for this robot
+    with pytest.raises(g.NonFiniteError, match=r"xi of robot\(s\) \[1\].*1e\+200"):
+        field(xi)
+    xi[1, 0] = 1e150  # large but representable: a finite field pointing back to the surface
+    out = field(xi)
+    assert np.all(np.isfinite(out)) and out[1, 0] == pytest.approx(-10.0)

@@ -137,3 +137,17 @@ def test_formation_violations_name_entries():
         g.Formation(np.zeros((3, 3)), np.zeros((2, 2)))
     with pytest.raises(g.ShapeError, match="d2"):
         g.Formation.from_offsets([0, 1], [0, 1, 2])
+
+
+def test_empty_and_malformed_formations_and_edges_name_the_argument():
+    with pytest.raises(g.ShapeError, match="delta1 must describe at least one robot"):
+        g.Formation(np.zeros((0, 0)))
+    with pytest.raises(g.ShapeError, match="d1"):
+        g.Formation.from_offsets([])
+    with pytest.raises(g.GraphError, match="n must be a positive integer"):
+        g.Formation.zeros(0)
+    with pytest.raises(g.FormationError, match="m must be a positive integer"):
+        g.Formation.zeros(3, m=0)
+    with pytest.raises(g.GraphError, match="edges must be an iterable"):
+        g.Graph.from_edges(3, None)  # type: ignore[arg-type]
+    assert g.Formation.zeros(3, m=1).m == 1

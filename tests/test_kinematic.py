@@ -17,7 +17,7 @@ from guidance.kinematic import (
     scatter_positions,
 )
 from missions.config import FieldKind
-from missions.experiments import load_bundled, run_mission
+from missions.experiments import build_phases, load_bundled, run_mission
 
 # a plane with ‖∂f/∂τ‖ = 0.1, like the Appendix A surface: the consensus part of τ̇ runs at
 # k_c λmax(L) v_c / ‖J w‖ ≈ 0.5 · 4 · 10 / 0.112 ≈ 180/s, far beyond 2/h = 20/s
@@ -279,3 +279,47 @@ def test_racing_substeps_only_near_the_singular_set():
     t = fld.terms(ahead)
     assert t.gain_factor[1] != 1.0
     assert 1 < _racing_substeps(fld, t, 0.1) <= 16
+
+
+# -- Sec. II.D (Fig. 3) and the torus of Sec. IV.A (Figs. 9-11) --------------------------------
+
+
+@pytest.mark.parametrize(("name", "slope"), [("cylinder-straight", 0.0), ("cylinder-helix", -0.5)])
+def test_cylinder_paths_of_fig3(name, slope):
+    # on x = cos τ1, y = τ2, z = sin τ1 the angle around the axis is τ1, and w = (-v5, v4):
+    # v5 = 0 gives lines parallel to y, v5 = 0.5 helices with dθ/dy = -v5 / v4
+    res = run_mission(load_bundled(name), FieldKind.DNGVF).result
+    x = res.states[res.times >= 10.0]
+    theta = np.unwrap(np.arctan2(x[:, :, 2], x[:, :, 0]), axis=0)
+    y = x[:, :, 1]
+    for i in range(x.shape[1]):
+        assert np.ptp(y[:, i]) > 15.0  # the robots travel along the axis
+        assert np.polyfit(y[:, i], theta[:, i], 1)[0] == pytest.approx(slope, abs=1e-3)
+    np.testing.assert_allclose(np.hypot(x[:, :, 0], x[:, :, 2]), 1.0, atol=0.02)
+
+
+def test_torus_phases_switch_v_and_formation():
+    # the torus mission's three phases, compressed to 50 s each
+    cfg = load_bundled("torus")
+    phases = tuple(dataclasses.replace(p, start=50.0 * i) for i, p in enumerate(cfg.phases))
+    cfg = dataclasses.replace(cfg, duration=150.0, window=(25.0, 150.0), phases=phases)
+    res = {k: run_mission(cfg, k).result for k in (FieldKind.GVF, FieldKind.DGVF, FieldKind.DNGVF)}
+    k50, k100 = round(49.9 / cfg.dt), round(100.0 / cfg.dt)
+    for kind, r in res.items():
+        assert r.diverged_at is None
+        assert r.labels == ("uniform along the tube", "v4 = 0.5", "circular formation")
+        # from its start the third phase's Δ defines e_c (16), and the switch raises it sharply:
+        # the circular offsets differ from the uniform ones by radians on every ring link
+        third = build_phases(cfg, kind)[2].field
+        np.testing.assert_allclose(r.ec[k100], third.coordination_error(r.states[k100, :, 3:]),
+                                   atol=1e-12)
+        assert r.mean_ec[k100, 1] > r.mean_ec[k100 - 1, 1] + 2.0
+    # phase 1: τ2 does not propagate (v4 = 0) and the decoupled fields' τ̇2 is v_c r c2 / den,
+    # so their e_c2 decays exponentially from the ring's closing link (≈ 2.5 at the start), while
+    # the baseline's convergence term keeps it O(1)
+    for kind in (FieldKind.DGVF, FieldKind.DNGVF):
+        assert res[kind].mean_ec[0, 1] > 1.0 and res[kind].mean_ec[k50, 1] < 1e-4
+    assert res[FieldKind.GVF].mean_ec[k50, 1] > 0.1
+    # only DNGVF reaches the new (circular) formation again
+    assert res[FieldKind.DNGVF].mean_ec[-1].max() < 1e-2
+    assert res[FieldKind.GVF].mean_ec[-1].max() > 0.1

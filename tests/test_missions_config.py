@@ -198,3 +198,26 @@ def test_toml_files_are_plain_toml():
     for name in BUNDLED:
         with mission_path(name).open("rb") as fh:
             assert "mission" in tomllib.load(fh)
+
+
+def test_non_finite_delta_names_the_matrix(tmp_path):
+    bad = MINIMAL.replace(
+        'kind = "uniform"\ncoordinate = 2\nspan = 6.0',
+        'kind = "matrices"\n'
+        "delta1 = [[0, nan, 0], [0, 0, 0], [0, 0, 0]]\n"
+        "delta2 = [[0, 0, 0], [0, 0, 0], [0, 0, 0]]\n",
+    )
+    with pytest.raises(MissionConfigError) as info:
+        load_mission(_write(tmp_path, bad))
+    assert info.value.key == "phase[0].formation.delta1"
+    assert "non-finite" in info.value.reason
+
+
+def test_a_run_too_large_to_record_is_refused_before_running(tmp_path, capsys):
+    path = _write(tmp_path, MINIMAL.replace("[gains]", "[guidance]\ndt = 1e-9\n\n[gains]"))
+    with pytest.raises(MissionConfigError) as info:
+        load_mission(path)
+    assert info.value.key == "guidance.dt" and "GB" in info.value.reason
+    assert cli.main(["kinematic", str(path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"dngvf kinematic: error: {path}: guidance.dt:")

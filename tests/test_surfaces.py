@@ -56,3 +56,22 @@ def test_check_surface_catches_bad_surfaces():
 def test_surface_bad_input(make, err):
     with pytest.raises(err):
         make()
+
+
+@pytest.mark.parametrize(
+    "kwargs, err, match",
+    [
+        (dict(n_points=0), g.ParameterError, "n_points"),
+        (dict(n_points=2.5), g.ParameterError, "n_points"),
+        (dict(step=0.0), g.ParameterError, "step"),
+        (dict(rtol=-1.0), g.ParameterError, "rtol"),
+        (dict(low=3.0, high=1.0), g.ParameterError, "low must be < high"),
+        (dict(low=np.nan), g.NonFiniteError, "low"),
+        (dict(rng=3), g.GuidanceTypeError, "rng"),
+        (dict(tau=np.zeros((0, 2))), g.ShapeError, "at least one point"),
+    ],
+)
+def test_check_surface_refuses_bad_arguments(kwargs, err, match):
+    # a zero step used to return NaN error figures instead of failing
+    with pytest.raises(err, match=match):
+        g.check_surface(g.Cylinder(), **kwargs)
