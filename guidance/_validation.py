@@ -11,12 +11,22 @@ from .errors import GuidanceTypeError, NonFiniteError, ParameterError, ShapeErro
 
 def as_float_array(name: str, value: object, shape: Sequence[int | None] | None = None) -> np.ndarray:
     """Return ``value`` as a float array, checking its shape (``None`` = any length) and finiteness."""
-    try:
-        arr = value if type(value) is np.ndarray and value.dtype == np.float64 else np.asarray(
-            value, dtype=float
-        )
-    except (TypeError, ValueError) as exc:
-        raise GuidanceTypeError(f"{name} must be a numeric array, got {type(value).__name__}") from exc
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        arr = value  # the hot path: already what we need
+    else:
+        try:
+            raw = np.asarray(value)
+        except (TypeError, ValueError) as exc:
+            raise GuidanceTypeError(
+                f"{name} must be a numeric array, got {type(value).__name__}"
+            ) from exc
+        # integers and floats only: None, strings, booleans and complex numbers are refused rather
+        # than turned into NaN, 0/1 or their real part
+        if raw.dtype.kind not in "iuf":
+            raise GuidanceTypeError(
+                f"{name} must be a real numeric array, got {type(value).__name__} of dtype {raw.dtype}"
+            )
+        arr = raw.astype(float)
     if shape is not None:
         ok = arr.ndim == len(shape) and all(
             want is None or want == got for want, got in zip(shape, arr.shape, strict=False)

@@ -277,3 +277,10 @@ def test_state_too_far_for_finite_arithmetic_is_refused():
     xi[1, 0] = 1e150  # large but representable: a finite field pointing back to the surface
     out = field(xi)
     assert np.all(np.isfinite(out)) and out[1, 0] == pytest.approx(-10.0)
+
+
+@pytest.mark.parametrize("bad", [None, "0.1", (0.1, None, 0.1), (0.1, 0.2j, 0.1), (True, True, True)])
+def test_gains_of_the_wrong_type_are_refused_by_name(bad):
+    with pytest.raises(g.GuidanceTypeError, match=r"^k must be a real numeric array"):
+        g.make_field("gvf", surface=g.Cylinder(), graph=g.Graph.ring(2),
+                     formation=g.Formation.zeros(2), k=bad)
