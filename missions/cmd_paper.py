@@ -1,12 +1,14 @@
 """``dngvf paper``: the paper's flight experiment (Sec. IV.B) on embedded defaults — the 8-VTOL mission
 flown under GVF and under DNGVF (in parallel when the machine has two cores), then the comparison
-table and figures. Exit status 0 when both flights completed, 3 otherwise, 130 on Ctrl-C."""
+table and figures. Exit status 0 when both flights completed, 3 otherwise, 130 on Ctrl-C, 143 on SIGTERM
+(the flights stop as on Ctrl-C: logs kept, summaries ``interrupted``; no comparison)."""
 
 from __future__ import annotations
 
 import argparse
 import multiprocessing
 import os
+import signal
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -17,15 +19,15 @@ from .cmd_compare import compare
 from .cmd_run import (
     DEFAULT_MISSION,
     INCOMPLETE,
-    INTERRUPTED,
     ProgressBar,
     add_flight_options,
+    interrupted,
     load_with_overrides,
 )
 from .config import FieldKind
 from .flight_config import FlightMission
 from .logs import prepare_run_dir
-from .runner import fly
+from .runner import Terminated, fly, sigterm_interrupts
 
 FIELDS = (FieldKind.GVF, FieldKind.DNGVF)
 
@@ -47,11 +49,34 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=run_paper)
 
 
+def _fly(mission: FlightMission, out: Path) -> dict[str, Any]:
+    return fly(mission, out, progress=ProgressBar(mission.field.value, sys.stderr)).summary
+
+
+_flying: list[bool] = []  # in a pool worker: non-empty while a flight is under way
+
+
+def _worker_init() -> None:
+    """In each pool worker: SIGTERM (forwarded by the parent) stops its flight as Ctrl-C does; an idle
+    worker ignores it (the pool's shutdown ends it)."""
+    signal.signal(signal.SIGTERM, _worker_sigterm)
+
+
+def _worker_sigterm(signum: int, frame: object) -> None:
+    if _flying:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: the logs close undisturbed
+        raise Terminated()
+
+
 def _fly_one(mission: FlightMission, out: Path) -> dict[str, Any]:
+    """One flight in a pool worker: an interruption ends it with its logs closed, not a traceback."""
+    _flying.append(True)
     try:
-        return fly(mission, out, progress=ProgressBar(mission.field.value, sys.stderr)).summary
+        return _fly(mission, out)
     except KeyboardInterrupt:
         return {"status": "interrupted", "complete": False}
+    finally:
+        _flying.clear()
 
 
 def run_paper(args: argparse.Namespace) -> int:
@@ -65,17 +90,22 @@ def run_paper(args: argparse.Namespace) -> int:
     print(f"flying {missions[0].name}: {missions[0].vehicles} vehicles, {missions[0].duration_s:g} s of "
           f"formation, {' and '.join(f.value.upper() for f in FIELDS)} → {out}", file=sys.stderr)
     try:
-        if jobs == 1:
-            summaries = [_fly_one(m, d) for m, d in zip(missions, dirs, strict=True)]
-        else:
-            # fresh interpreters: each flight owns its JSBSim instances and its core
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-                futs = [pool.submit(_fly_one, m, d) for m, d in zip(missions, dirs, strict=True)]
-                summaries = [f.result() for f in futs]
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: logs kept in {out} (summaries marked incomplete)", file=sys.stderr)
-        return INTERRUPTED
+        with sigterm_interrupts():
+            if jobs == 1:  # an interruption stops here: the next flight is not started
+                summaries = [_fly(m, d) for m, d in zip(missions, dirs, strict=True)]
+            else:
+                # fresh interpreters: each flight owns its JSBSim instances and its core
+                ctx = multiprocessing.get_context("spawn")
+                with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init) as pool:
+                    futs = [pool.submit(_fly_one, m, d) for m, d in zip(missions, dirs, strict=True)]
+                    try:
+                        summaries = [f.result() for f in futs]
+                    except Terminated:  # Ctrl-C reaches the workers from the terminal; SIGTERM does not
+                        for proc in multiprocessing.active_children():
+                            proc.terminate()  # SIGTERM: each worker closes its logs and returns
+                        raise
+    except KeyboardInterrupt as exc:
+        return interrupted(exc, f"logs kept in {out} (summaries marked incomplete)")
     compare(dirs, plots=out / "plots", json_path=out / "comparison.json")
     if not all(s.get("complete") for s in summaries):
         return INCOMPLETE

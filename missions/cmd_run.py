@@ -3,7 +3,8 @@
 Headless and in-process by default (a lockstep JSBSim world, as fast as the machine allows); with
 ``--endpoint udp://HOST:PORT`` the same mission flies whatever serves PX4's API ports there
 (``dngvf sim`` or PX4 SITL). Exit status: 0 when the mission completed, 1 on bad input, 3 when it
-ended without its vehicles, 130 on Ctrl-C (the logs are kept, the summary marked incomplete).
+ended without its vehicles, 130 on Ctrl-C and 143 (128 + SIGTERM) on SIGTERM (either way the logs are
+kept and flushed, the summary marked ``interrupted``).
 """
 
 from __future__ import annotations
@@ -20,10 +21,11 @@ from .cmd_sim import _wind
 from .config import FieldKind
 from .flight_config import FlightMission, load_flight, resolve_mission
 from .logs import RunStatus, prepare_run_dir
-from .runner import Progress, RunResult, fly, parse_endpoint, plan_flight
+from .runner import Progress, RunResult, Terminated, fly, parse_endpoint, plan_flight, sigterm_interrupts
 
 INCOMPLETE = 3
-INTERRUPTED = 130
+INTERRUPTED = 130  # Ctrl-C (128 + SIGINT)
+TERMINATED = 143  # SIGTERM (128 + SIGTERM): stopped as on Ctrl-C, told apart by the shell
 DEFAULT_MISSION = "sitl_8vtol"
 
 
@@ -118,6 +120,13 @@ def report(res: RunResult, stream: TextIO | None = None) -> None:
           f"(real-time factor {f(s['real_time_factor'], '.1f')})   logs: {res.out_dir}", file=out)
 
 
+def interrupted(exc: KeyboardInterrupt, what: str) -> int:
+    """Report an interruption on stderr; the exit status: 143 for SIGTERM, 130 for Ctrl-C."""
+    term = isinstance(exc, Terminated)
+    print(f"\ninterrupted{' (SIGTERM)' if term else ''}: {what}", file=sys.stderr)
+    return TERMINATED if term else INTERRUPTED
+
+
 def run_run(args: argparse.Namespace) -> int:
     mission = load_with_overrides(args)  # a bad file is refused here, before anything flies
     if args.endpoint is not None:
@@ -136,9 +145,9 @@ def run_run(args: argparse.Namespace) -> int:
     prepare_run_dir(args.out)
     bar = None if args.quiet else ProgressBar(mission.field.value)
     try:
-        res = fly(mission, args.out, endpoint=args.endpoint, time_scale=args.time_scale, progress=bar)
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: logs kept in {args.out} (summary marked incomplete)", file=sys.stderr)
-        return INTERRUPTED
+        with sigterm_interrupts():
+            res = fly(mission, args.out, endpoint=args.endpoint, time_scale=args.time_scale, progress=bar)
+    except KeyboardInterrupt as exc:
+        return interrupted(exc, f"logs kept in {args.out} (summary marked incomplete)")
     report(res)
     return 0 if res.status is RunStatus.COMPLETE else INCOMPLETE

@@ -11,7 +11,10 @@ same :meth:`Runner.run` flies either.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,8 +36,8 @@ from missions.logs import FlightLog, RunStatus, Setpoint, TickSample, prepare_ru
 from sim.vehicle import Mode
 from sim.world import Placement, Turbulence, World, WorldConfig
 
-__all__ = ["PlanNotClearError", "Progress", "RunResult", "Runner", "RunnerError", "make_link", "make_plan",
-           "make_world", "parse_endpoint", "plan_flight"]
+__all__ = ["PlanNotClearError", "Progress", "RunResult", "Runner", "RunnerError", "Terminated", "make_link",
+           "make_plan", "make_world", "parse_endpoint", "plan_flight", "sigterm_interrupts"]
 
 
 class RunnerError(ValueError):
@@ -43,6 +46,31 @@ class RunnerError(ValueError):
 
 class PlanNotClearError(RunnerError):
     """The mission's obstacles are not cleared by the planned strip: nothing is flown."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised by :func:`sigterm_interrupts`: a run stops as on Ctrl-C (logs closed, summary
+    ``interrupted``); a ``KeyboardInterrupt`` so that every Ctrl-C path handles it too."""
+
+
+@contextmanager
+def sigterm_interrupts() -> Iterator[None]:
+    """While inside, SIGTERM raises :class:`Terminated` in the main thread (once: a second SIGTERM
+    while the logs close is ignored); the previous handler is restored on the way out. Outside the
+    main thread (where handlers cannot be set) it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _raise(signum: int, frame: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise Terminated()
+
+    old = signal.signal(signal.SIGTERM, _raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 @dataclass(frozen=True, slots=True)
@@ -232,8 +260,8 @@ class Runner:
         return head
 
     def run(self) -> RunResult:
-        """Fly the whole mission. Ctrl-C or an exception closes the logs (summary ``complete: false``)
-        and propagates."""
+        """Fly the whole mission. Ctrl-C (or :class:`Terminated`, SIGTERM) or an exception closes the logs
+        (summary ``complete: false``) and propagates."""
         m = self.mission
         log = FlightLog(self.out_dir, n=m.vehicles, header=self._header(), window=m.window(),
                         obstacles=m.obstacles)
@@ -254,8 +282,9 @@ class Runner:
         self._client = client
         try:
             result = client.run()
-        except KeyboardInterrupt:
-            log.close(RunStatus.INTERRUPTED, "interrupted (Ctrl-C)")
+        except KeyboardInterrupt as exc:
+            log.close(RunStatus.INTERRUPTED,
+                      "interrupted (SIGTERM)" if isinstance(exc, Terminated) else "interrupted (Ctrl-C)")
             raise
         except BaseException as exc:
             log.close(RunStatus.FAILED, f"{type(exc).__name__}: {exc}")

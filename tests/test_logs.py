@@ -5,7 +5,12 @@ from __future__ import annotations
 
 import csv
 import json
+import signal
 import struct
+import subprocess
+import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -129,6 +134,81 @@ def test_ctrl_c_on_the_command_leaves_readable_logs(tmp_path: Path) -> None:
         while (msg := mlog.recv_match()) is not None:
             types.add(msg.get_type())
         assert "BAD_DATA" not in types and {"HEARTBEAT", "NAMED_VALUE_FLOAT"} <= types
+
+
+def _signal_when(cmd: list[str], sig: int, ready: Callable[[], bool],
+                 timeout_s: float = 120.0) -> subprocess.CompletedProcess[str]:
+    """Start ``dngvf CMD`` (default signal handlers in the child), send ``sig`` once ``ready()``."""
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "missions.cli", *cmd], cwd=root, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: [signal.signal(s, signal.SIG_DFL) for s in (signal.SIGINT, signal.SIGTERM)])
+    try:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and proc.poll() is None and not ready():
+            time.sleep(0.05)
+        assert proc.poll() is None, "the flight ended before it could be interrupted"
+        proc.send_signal(sig)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
+
+
+def _sim_time(summary: Path) -> float:
+    try:
+        return float(json.loads(summary.read_text()).get("sim_time_s") or 0.0)
+    except (OSError, ValueError):
+        return 0.0
+
+
+def _assert_readable_logs(out: Path, n: int) -> None:
+    with (out / "log.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0]) == CSV_COLUMNS and all(len(r) == len(CSV_COLUMNS) for r in rows)
+    s = json.loads((out / "summary.json").read_text())
+    assert float(rows[-1]["time_s"]) == pytest.approx(s["sim_time_s"], abs=0.25)
+    for i in range(n):
+        mlog = mavutil.mavlink_connection(str(out / f"vehicle{i}.tlog"))
+        types = set()
+        while (msg := mlog.recv_match()) is not None:
+            types.add(msg.get_type())
+        assert "BAD_DATA" not in types and "HEARTBEAT" in types
+
+
+def test_sigterm_on_the_command_stops_as_ctrl_c_with_exit_143(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    res = _signal_when(["run", "sitl_8vtol", "--out", str(out), "--vehicles", "2", "--duration", "400",
+                        "--quiet"], signal.SIGTERM, lambda: _sim_time(out / "summary.json") >= 50.0)
+    assert res.returncode == 143, res.stderr
+    assert "interrupted (SIGTERM): logs kept in" in res.stderr and "Traceback" not in res.stderr
+    assert res.stdout == ""
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "interrupted" and s["complete"] is False and s["error"] == "interrupted (SIGTERM)"
+    assert 50.0 <= s["sim_time_s"] < 434.0 and s["formation_time_s"] > 10.0
+    _assert_readable_logs(out, 2)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_sigterm_on_paper_stops_every_flight(tmp_path: Path, jobs: str) -> None:
+    out = tmp_path / "paper"
+    dirs = [out / "gvf"] if jobs == "1" else [out / "gvf", out / "dngvf"]
+    res = _signal_when(["paper", "--out", str(out), "--vehicles", "2", "--duration", "400", "--jobs", jobs],
+                       signal.SIGTERM, lambda: all(_sim_time(d / "summary.json") >= 10.0 for d in dirs))
+    assert res.returncode == 143, res.stderr
+    assert "interrupted (SIGTERM): logs kept in" in res.stderr and "Traceback" not in res.stderr
+    assert not (out / "plots").exists() and not (out / "comparison.json").exists()
+    if jobs == "1":  # the second flight is not started after the first was stopped
+        assert not (out / "dngvf").exists() or not any((out / "dngvf").iterdir())
+    for d in dirs:
+        s = json.loads((d / "summary.json").read_text())
+        assert s["status"] == "interrupted" and s["complete"] is False, d
+        assert s["error"] == "interrupted (SIGTERM)" and 10.0 <= s["sim_time_s"] < 434.0
+        _assert_readable_logs(d, 2)
 
 
 def test_package_versions_name_the_project() -> None:
