@@ -176,6 +176,7 @@ class MissionResult:
     dropped: tuple[tuple[int, float], ...]  # (vehicle, link time it was dropped)
     ticks: tuple[GuidanceTick, ...]
     events: tuple[str, ...]
+    reason: str = ""  # why it ended early ("" when completed)
 
 
 class MissionClient:
@@ -199,6 +200,7 @@ class MissionClient:
         self._tau = np.asarray(plan.tau0, dtype=float).copy()
         self._ctl = [FwVelocityController(plan.lateral, plan.tecs) for _ in range(link.n)]
         self._fields: dict[tuple[int, ...], g.GuidingField] = {}
+        self._reason = ""  # why the team was lost, when a step can tell better than "no vehicle left"
         self.stage = Stage.CONNECT
 
     # --------------------------------------------------------------- helpers
@@ -275,21 +277,36 @@ class MissionClient:
         for step in steps:
             step()
             if not self._members:
-                self._log("no vehicle left")
+                self._log(f"no vehicle left: {self._reason}" if self._reason else "no vehicle left")
                 return self.result(False)
         self.stage = Stage.DONE
         return self.result(True)
 
     def result(self, completed: bool) -> MissionResult:
+        reason = "" if completed else (self._reason or "no vehicle left")
         return MissionResult(self.stage, completed, tuple(self._members), tuple(self._dropped),
-                             tuple(self._ticks), tuple(self._events))
+                             tuple(self._ticks), tuple(self._events), reason)
 
     def connect(self) -> None:
         self.stage = Stage.CONNECT
         heard = getattr(self.link, "heard", lambda i: self._tel(i) is not None)
-        self._wait(lambda i: bool(heard(i)) and not self.link.is_stale(i), self.plan.connect_timeout_s,
-                   "heartbeat and position")
+        timeout = self.plan.connect_timeout_s
+        self._wait(lambda i: bool(heard(i)) and not self.link.is_stale(i), timeout, "heartbeat and position")
+        if not self._members:
+            self._reason = self._connect_failure(timeout)
         self._log(f"connected: {self._members}")
+
+    def _connect_failure(self, timeout_s: float) -> str:
+        """What nobody sent within ``timeout_s``: a HEARTBEAT, or a position after one; and where."""
+        where = self.link.describe()
+        beat = getattr(self.link, "heartbeat_heard", None)
+        if beat is None:
+            return f"no telemetry from any vehicle of {where} within {timeout_s:g} s"
+        beating = [i for i in range(self.link.n) if beat(i)]
+        if not beating:
+            return f"no HEARTBEAT from any vehicle on {where} within {timeout_s:g} s"
+        return (f"no vehicle on {where} sent both a HEARTBEAT and a position (GLOBAL_POSITION_INT) "
+                f"within {timeout_s:g} s (HEARTBEAT only from vehicles {beating})")
 
     def arm(self) -> None:
         self.stage = Stage.ARM

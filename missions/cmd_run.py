@@ -87,6 +87,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="fly over MAVLink: udp://HOST:PORT, vehicle i on PORT + i (PX4 SITL, dngvf sim)")
     p.add_argument("--time-scale", type=float, default=1.0, metavar="X",
                    help="with --endpoint: the simulator's speed factor (dngvf sim --speed); 1 for PX4")
+    p.add_argument("--connect-timeout", type=float, metavar="S",
+                   help="seconds (link time) to wait for every vehicle's first HEARTBEAT and position "
+                   "(default 30)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run_run)
 
@@ -118,6 +121,8 @@ def report(res: RunResult, stream: TextIO | None = None) -> None:
           f"min distance {f(m['min_distance_m'], '.1f')} m\n{obst}"
           f"  sim {s['sim_time_s']:.1f} s in {s['wall_time_s']:.1f} s wall "
           f"(real-time factor {f(s['real_time_factor'], '.1f')})   logs: {res.out_dir}", file=out)
+    if s.get("error"):
+        print(f"  {s['error']}", file=out)
 
 
 def interrupted(exc: KeyboardInterrupt, what: str) -> int:
@@ -135,6 +140,9 @@ def run_run(args: argparse.Namespace) -> int:
             raise ValueError("--wind applies to in-process flights only (the endpoint owns its air)")
     if not (math.isfinite(args.time_scale) and args.time_scale > 0):
         raise ValueError(f"--time-scale must be > 0, got {args.time_scale}")
+    if args.connect_timeout is not None and not (math.isfinite(args.connect_timeout)
+                                                 and args.connect_timeout > 0):
+        raise ValueError(f"--connect-timeout must be > 0, got {args.connect_timeout}")
     planned = plan_flight(mission)  # with obstacles: plan first, refuse an unclear plan (exit 1)
     if planned is not None and not args.quiet:
         r = planned.result
@@ -146,7 +154,8 @@ def run_run(args: argparse.Namespace) -> int:
     bar = None if args.quiet else ProgressBar(mission.field.value)
     try:
         with sigterm_interrupts():
-            res = fly(mission, args.out, endpoint=args.endpoint, time_scale=args.time_scale, progress=bar)
+            res = fly(mission, args.out, endpoint=args.endpoint, time_scale=args.time_scale, progress=bar,
+                      connect_timeout_s=args.connect_timeout)
     except KeyboardInterrupt as exc:
         return interrupted(exc, f"logs kept in {args.out} (summary marked incomplete)")
     report(res)

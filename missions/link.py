@@ -201,6 +201,10 @@ class Link(ABC):
     @abstractmethod
     def _send_attitude(self, i: int, q: Quat, thrust: float) -> None: ...
 
+    def describe(self) -> str:
+        """Where the vehicles are reached, for messages (e.g. ``udp://127.0.0.1:14540-14547``)."""
+        return type(self).__name__
+
     def close(self) -> None:  # noqa: B027 - optional for implementations
         """Release sockets (MAVLink); nothing in-process."""
 
@@ -226,6 +230,9 @@ class InProcessLink(Link):
     @property
     def time_s(self) -> float:
         return self.world.time_s
+
+    def describe(self) -> str:
+        return "the in-process world"
 
     def cut(self, i: int, cut: bool = True) -> None:
         """Cut (or restore) vehicle ``i``'s link: no telemetry, no commands, no setpoints."""
@@ -344,6 +351,7 @@ class MavlinkLink(Link):
         if signing_key is not None and (not isinstance(signing_key, bytes) or len(signing_key) != 32):
             raise LinkError("signing_key must be 32 bytes or None")
         self.origin = LocalTangentPlane(*origin)
+        self.host, self.ports = host, ports
         self._scale = float(time_scale)
         self._timeout = float(command_timeout_s)
         self._retries = max(1, int(command_retries))
@@ -370,6 +378,15 @@ class MavlinkLink(Link):
     def close(self) -> None:
         for p in self._peers:
             p.sock.close()
+
+    def describe(self) -> str:
+        """``udp://HOST:FIRST-LAST`` for consecutive ports, else ``udp://HOST:P0,P1,…``."""
+        ps = self.ports
+        if len(ps) == 1:
+            return f"udp://{self.host}:{ps[0]}"
+        if ps == tuple(range(ps[0], ps[0] + len(ps))):
+            return f"udp://{self.host}:{ps[0]}-{ps[-1]}"
+        return f"udp://{self.host}:{','.join(str(x) for x in ps)}"
 
     def advance(self, dt: float) -> None:
         if not math.isfinite(dt) or dt < 0:
@@ -473,6 +490,10 @@ class MavlinkLink(Link):
                               or t.landed_state is not p.landed or t.euler_rad != p.att):
             self._update(p)  # newer heartbeat/state/attitude than the last position
         return p.tel
+
+    def heartbeat_heard(self, i: int) -> bool:
+        """A PX4 HEARTBEAT has been received from vehicle ``i`` (its system id, component 1)."""
+        return self._peers[self._check(i)].hb_t > -math.inf
 
     def heard(self, i: int) -> bool:
         """A HEARTBEAT and a position have been received from vehicle ``i``."""

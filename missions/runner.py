@@ -15,7 +15,7 @@ import signal
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlparse
@@ -150,6 +150,13 @@ def make_link(mission: FlightMission, endpoint: str | None = None, *, time_scale
     return MavlinkLink(mission.vehicles, base_port=port, host=host, time_scale=time_scale)
 
 
+def _with_connect_timeout(plan: MissionPlan, timeout_s: float) -> MissionPlan:
+    t = timeout_s
+    if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t) or t <= 0:
+        raise RunnerError(f"connect timeout must be a finite number of seconds > 0, got {t!r}")
+    return replace(plan, connect_timeout_s=float(t))
+
+
 # -- the recorder --------------------------------------------------------------------------------
 
 
@@ -221,6 +228,9 @@ class _RecordingLink(Link):
     def _send_attitude(self, i: int, q: tuple[float, float, float, float], thrust: float) -> None:
         raise AssertionError("the inner link streams")  # pragma: no cover
 
+    def describe(self) -> str:
+        return self.inner.describe()
+
     def close(self) -> None:
         self.inner.close()
 
@@ -232,12 +242,14 @@ class Runner:
     """Fly ``mission`` over ``link``, logging into ``out_dir`` (refused if it exists and is not empty).
 
     ``link_name`` is recorded in the summary ("in-process" or the endpoint URL); ``progress`` is
-    called at every log sample.
+    called at every log sample; ``connect_timeout_s`` (link time, default the plan's 30 s) is how long
+    the first HEARTBEAT and position are waited for.
     """
 
     def __init__(self, mission: FlightMission, link: Link, out_dir: Path | str, *, link_name: str = "",
                  progress: Callable[[Progress], None] | None = None,
-                 on_sample: Callable[[float, Stage], None] | None = None) -> None:
+                 on_sample: Callable[[float, Stage], None] | None = None,
+                 connect_timeout_s: float | None = None) -> None:
         if not isinstance(mission, FlightMission):
             raise RunnerError(f"mission must be a FlightMission, got {type(mission).__name__}")
         if not isinstance(link, Link):
@@ -249,7 +261,10 @@ class Runner:
         self._progress = progress
         self._on_sample = on_sample  # test hook: called after every sample
         self.planned = plan_flight(mission)  # raises before anything flies if not clear
-        self.plan = make_plan(mission)
+        plan = make_plan(mission)
+        if connect_timeout_s is not None:
+            plan = _with_connect_timeout(plan, connect_timeout_s)
+        self.plan = plan
 
     def _header(self) -> dict[str, Any]:
         m = self.mission
@@ -295,7 +310,7 @@ class Runner:
             summary = log.close(RunStatus.COMPLETE)
         else:
             summary = log.close(RunStatus.FAILED, f"mission ended at stage {result.stage.value}: "
-                                f"no vehicle left")
+                                f"{result.reason or 'no vehicle left'}")
         self._report(Stage.DONE, self.link.time_s, 1.0)
         return RunResult(RunStatus(summary["status"]), log.dir, summary)
 
@@ -323,14 +338,18 @@ class Runner:
 
 
 def fly(mission: FlightMission, out_dir: Path | str, *, endpoint: str | None = None, time_scale: float = 1.0,
-        progress: Callable[[Progress], None] | None = None) -> RunResult:
+        progress: Callable[[Progress], None] | None = None,
+        connect_timeout_s: float | None = None) -> RunResult:
     """Build the link for ``endpoint`` (in-process when None), fly, close the link."""
     if endpoint is not None:
         parse_endpoint(endpoint)
+    if connect_timeout_s is not None:
+        _with_connect_timeout(make_plan(mission), connect_timeout_s)  # refuse before the run directory
     plan_flight(mission)  # plan (cached) and refuse before the run directory exists
     prepare_run_dir(out_dir)  # refuse before anything flies
     link = make_link(mission, endpoint, time_scale=time_scale)
     try:
-        return Runner(mission, link, out_dir, link_name=endpoint or "in-process", progress=progress).run()
+        return Runner(mission, link, out_dir, link_name=endpoint or "in-process", progress=progress,
+                      connect_timeout_s=connect_timeout_s).run()
     finally:
         link.close()

@@ -125,3 +125,39 @@ def test_a_vehicle_that_never_arms_drops_out() -> None:
     c.arm()
     res = c.result(False)
     assert res.members == (0,) and res.dropped[0][0] == 1 and not link.world.vehicle(1).armed
+
+
+def test_no_heartbeat_names_the_ports_and_the_wait() -> None:
+    base = free_port_block(2)  # nobody serves these
+    with MavlinkLink(2, ports=(base, base + 1), time_scale=4.0) as link:
+        p = MissionPlan(plan().guidance, plan().tau0, connect_timeout_s=2.0)
+        res = MissionClient(link, p).run()
+    assert not res.completed and res.stage is Stage.CONNECT and res.members == ()
+    assert res.reason == f"no HEARTBEAT from any vehicle on udp://127.0.0.1:{base}-{base + 1} within 2 s"
+    assert res.events[-1].endswith(f"no vehicle left: {res.reason}")
+
+
+def test_heartbeat_without_position_is_told_apart() -> None:
+    import socket
+
+    from pymavlink.dialects.v20 import common as mavlink
+
+    port = free_port_block(1)
+    with MavlinkLink(1, ports=(port,), time_scale=4.0) as link, \
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sk:
+        mav = mavlink.MAVLink(None, 1, 1)  # vehicle 0: system 1, component 1, a PX4 heartbeat only
+        sk.sendto(mav.heartbeat_encode(22, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 0).pack(mav), ("127.0.0.1", port))
+        spec = GuidanceSpec(surface=g.Plane(origin=(0, 0, 40.0), u=(1, 0, 0), w=(0, 1, 0)),
+                            graph=g.Graph.complete(1),
+                            formation=g.Formation.from_offsets(np.zeros(1), np.zeros(1)))
+        res = MissionClient(link, MissionPlan(spec, tau0=((0.0, 0.0),), connect_timeout_s=1.0)).run()
+    assert not res.completed and res.stage is Stage.CONNECT
+    assert res.reason == (f"no vehicle on udp://127.0.0.1:{port} sent both a HEARTBEAT and a position "
+                          f"(GLOBAL_POSITION_INT) within 1 s (HEARTBEAT only from vehicles [0])")
+
+
+def test_describe_links() -> None:
+    assert InProcessLink(World(WorldConfig())).describe() == "the in-process world"
+    base = free_port_block(3)
+    with MavlinkLink(2, ports=(base + 2, base)) as link:
+        assert link.describe() == f"udp://127.0.0.1:{base + 2},{base}" and link.ports == (base + 2, base)

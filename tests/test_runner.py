@@ -7,6 +7,7 @@ import csv
 import itertools
 import json
 import math
+import time
 from pathlib import Path
 
 import pytest
@@ -180,3 +181,31 @@ def test_same_command_over_mavlink_to_dngvf_sim(tmp_path: Path) -> None:
         assert sum(1 for r in csv.DictReader(fh) if r["t_formation_s"]) > 2 * 80
     mlog = mavutil.mavlink_connection(str(out / "vehicle1.tlog"))
     assert mlog.recv_match(type="NAMED_VALUE_FLOAT") is not None
+
+
+def test_no_server_on_the_endpoint_names_it_and_the_wait(tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    from mavlink_helpers import free_port_block
+
+    from missions.cli import main
+
+    base, out = free_port_block(3), tmp_path / "udp"  # free and unserved
+    t0 = time.monotonic()
+    assert main(["run", "sitl_8vtol", "--out", str(out), "--vehicles", "3", "--duration", "20", "--quiet",
+                 "--endpoint", f"udp://127.0.0.1:{base}", "--connect-timeout", "1.5"]) == 3
+    assert time.monotonic() - t0 < 10.0  # the short timeout, not the default 30 s
+    why = (f"mission ended at stage connect: no HEARTBEAT from any vehicle on "
+           f"udp://127.0.0.1:{base}-{base + 2} within 1.5 s")
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "failed" and s["complete"] is False and s["error"] == why
+    assert why in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("bad", ["0", "-1", "nan", "inf"])
+def test_bad_connect_timeout_is_refused_before_flying(tmp_path: Path, bad: str,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    from missions.cli import main
+
+    out = tmp_path / "x"
+    assert main(["run", "sitl_8vtol", "--out", str(out), "--quiet", "--connect-timeout", bad]) == 1
+    assert "--connect-timeout must be > 0" in capsys.readouterr().err and not out.exists()
