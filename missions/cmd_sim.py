@@ -13,9 +13,7 @@ from typing import NoReturn
 
 from sim.endpoint import StreamRates
 from sim.server import ServerConfig, SimServer
-from sim.world import WorldConfig
-
-MAX_WIND_M_S = 100.0  # a bound on each --wind component: beyond it the number is a typo, not weather
+from sim.world import MAX_WIND_M_S, WorldConfig  # the bound on each --wind component is the world's
 
 
 def _wind(text: str) -> tuple[float, float, float]:

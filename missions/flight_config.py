@@ -41,6 +41,7 @@ from guidance.curves import Circle, HermiteCurve, fitted_circle
 from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from guidance.planning import PlanResult, plan_surface, surface_clearance
 from guidance.ptframe import APPENDIX_B_POINTS, PTFrameSurface
+from sim.world import MAX_WIND_M_S
 
 from .config import FieldKind, GraphKind, MissionConfigError, _Table
 from .plan_config import PlanConfig, PlanConfigError, parse_plan
@@ -245,9 +246,9 @@ class FlightMission:
             m = replace(m, seed=seed)
         if wind_ned_m_s is not None:
             w = tuple(float(x) for x in wind_ned_m_s)
-            if len(w) != 3 or not all(math.isfinite(x) for x in w):
-                raise FlightConfigError(self.path, "--wind",
-                                        f"expected 3 finite numbers, got {wind_ned_m_s!r}")
+            if len(w) != 3 or not all(math.isfinite(x) and abs(x) <= MAX_WIND_M_S for x in w):
+                raise FlightConfigError(self.path, "--wind", f"expected 3 finite numbers of at most "
+                                        f"{MAX_WIND_M_S:g} m/s each, got {wind_ned_m_s!r}")
             m = replace(m, wind_ned_m_s=w)  # type: ignore[arg-type]
         return m
 
@@ -485,6 +486,8 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
     si = top.sub("sim", {})
     seed = si.integer("seed", 0, minimum=0)
     wind = si.numbers("wind_ned_m_s", [0.0, 0.0, 0.0], length=3)
+    if any(abs(x) > MAX_WIND_M_S for x in wind):
+        raise si.error("wind_ned_m_s", f"each component must be within ±{MAX_WIND_M_S:g} m/s, got {wind}")
     turb = si.enum("turbulence", TurbulenceKind, TurbulenceKind.NONE)
     turb_wind = si.number("turbulence_wind_m_s", 0.0, nonneg=True)
     turb_sev = si.integer("turbulence_severity", 0, minimum=0)

@@ -24,9 +24,11 @@ from sim.aircraft import Aircraft, InitialConditions
 from sim.errors import UnknownVehicleError, WorldConfigError
 from sim.vehicle import CommandAck, Mode, Quat, Vec3, Vehicle, VehicleParams, VehicleState
 
-__all__ = ["GeodeticOrigin", "MinDistance", "Placement", "Turbulence", "World", "WorldConfig"]
+__all__ = ["MAX_WIND_M_S", "GeodeticOrigin", "MinDistance", "Placement", "Turbulence", "World", "WorldConfig"]
 
 _RATE_TOL = 1e-9
+# a bound on each steady-wind component (m/s): beyond it the number is a typo, not weather
+MAX_WIND_M_S = 100.0
 
 
 def _finite(owner: str, name: str, value: object) -> float:
@@ -92,6 +94,8 @@ class WorldConfig:
 
     ``placements`` (if not empty) gives every vehicle's start; otherwise ``n_vehicles`` start on the
     ground side by side, ``spacing_m`` apart along east, heading north.
+    ``wind_ned_m_s``: the steady air-mass velocity (NED, m/s), three finite components of at most
+    :data:`MAX_WIND_M_S` each.
     """
 
     n_vehicles: int = 1
@@ -140,7 +144,9 @@ class WorldConfig:
             raise WorldConfigError(f"{o}.wind_ned_m_s must hold 3 values (north, east, down m/s), "
                                    f"got {wind!r}")
         for i, w in enumerate(self.wind_ned_m_s):
-            _finite(o, f"wind_ned_m_s[{i}]", w)
+            if abs(_finite(o, f"wind_ned_m_s[{i}]", w)) > MAX_WIND_M_S:
+                raise WorldConfigError(f"{o}.wind_ned_m_s[{i}] must be within ±{MAX_WIND_M_S:g} m/s "
+                                       f"(north, east, down air-mass velocity), got {w!r}")
         if self.turbulence is not None and not isinstance(self.turbulence, Turbulence):
             raise WorldConfigError(f"{o}.turbulence must be Turbulence or None")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:

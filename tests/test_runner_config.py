@@ -97,6 +97,7 @@ def test_minimal_file_gets_every_default(tmp_path: Path) -> None:
     ('[surface]\nformation = "square"\n', "surface.formation", "unknown value"),
     ('[formation]\nkind = "offsets"\nd1 = [0, 0]\nd2 = [0, 1, 2]\n', "formation.d1", "expected 3 entries"),
     ("[sim]\nturbulence_severity = 9\n", "sim.turbulence_severity", "within [0, 7]"),
+    ("[sim]\nwind_ned_m_s = [0, 150, 0]\n", "sim.wind_ned_m_s", "within ±100 m/s"),
     ("[log]\nrate_hz = 0\n", "log.rate_hz", "must be > 0"),
 ])
 def test_bad_files_name_file_key_and_reason(tmp_path: Path, patch: str, key: str, reason: str) -> None:
@@ -129,6 +130,13 @@ def test_unreadable_and_malformed_files(tmp_path: Path) -> None:
         load_flight(tmp_path / "missing.toml")
     with pytest.raises(FlightConfigError, match=r"\(syntax\)"):
         load_flight(_write(tmp_path, "[mission\nname = 1"))
+
+
+def test_wind_override_is_bounded_like_the_world() -> None:
+    m = load_flight(resolve_mission("sitl_8vtol"))
+    with pytest.raises(FlightConfigError, match=r"--wind: .*at most 100 m/s"):
+        m.with_overrides(wind_ned_m_s=(0.0, -100.5, 0.0))
+    assert m.with_overrides(wind_ned_m_s=(100.0, -100.0, 0.0)).wind_ned_m_s == (100.0, -100.0, 0.0)
 
 
 def test_overrides_are_validated() -> None:

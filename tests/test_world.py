@@ -12,7 +12,7 @@ import pytest
 from sim.aircraft import InitialConditions
 from sim.errors import MalformedAircraftError, UnknownAircraftError, UnknownVehicleError, WorldConfigError
 from sim.vehicle import Mode, VehicleState
-from sim.world import Placement, Turbulence, World, WorldConfig
+from sim.world import MAX_WIND_M_S, Placement, Turbulence, World, WorldConfig
 
 SIDE_BY_SIDE = WorldConfig(n_vehicles=8, spacing_m=10.0)
 
@@ -139,6 +139,20 @@ def test_run_until_and_clock() -> None:
 def test_bad_world_config(kw: dict[str, object], msg: str) -> None:
     with pytest.raises(WorldConfigError, match=msg):
         WorldConfig(**kw)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("wind", "msg"), [
+    ((100.5, 0.0, 0.0), r"wind_ned_m_s\[0\] must be within ±100 m/s .*got 100\.5"),
+    ((0.0, -1e4, 0.0), r"wind_ned_m_s\[1\] must be within ±100 m/s"),
+    ((0.0, 0.0, 250), r"wind_ned_m_s\[2\] must be within ±100 m/s .*got 250"),
+    ((0.0, math.inf, 0.0), r"wind_ned_m_s\[1\] must be a finite number"),
+    ((0.0, 0.0, "3"), r"wind_ned_m_s\[2\] must be a finite number"),
+])
+def test_steady_wind_is_checked_by_the_world_config(wind: tuple[object, ...], msg: str) -> None:
+    with pytest.raises(WorldConfigError, match=msg):
+        WorldConfig(wind_ned_m_s=wind)  # type: ignore[arg-type]
+    assert MAX_WIND_M_S == 100.0
+    assert WorldConfig(wind_ned_m_s=(100.0, -100, 0.0)).wind_ned_m_s == (100.0, -100, 0.0)  # the bound holds
 
 
 def test_bad_turbulence_placement_and_index() -> None:
