@@ -21,7 +21,16 @@ from .cmd_sim import _wind
 from .config import FieldKind
 from .flight_config import FlightMission, load_flight, resolve_mission
 from .logs import RunStatus, prepare_run_dir
-from .runner import Progress, RunResult, Terminated, fly, parse_endpoint, plan_flight, sigterm_interrupts
+from .runner import (
+    Progress,
+    RunResult,
+    Terminated,
+    endpoint_ports,
+    fly,
+    parse_endpoint,
+    plan_flight,
+    sigterm_interrupts,
+)
 
 INCOMPLETE = 3
 INTERRUPTED = 130  # Ctrl-C (128 + SIGINT)
@@ -135,7 +144,7 @@ def interrupted(exc: KeyboardInterrupt, what: str) -> int:
 def run_run(args: argparse.Namespace) -> int:
     mission = load_with_overrides(args)  # a bad file is refused here, before anything flies
     if args.endpoint is not None:
-        parse_endpoint(args.endpoint)
+        endpoint_ports(parse_endpoint(args.endpoint)[1], mission.vehicles)  # PORT + i for every vehicle
         if args.wind:
             raise ValueError("--wind applies to in-process flights only (the endpoint owns its air)")
     if not (math.isfinite(args.time_scale) and args.time_scale > 0):

@@ -34,6 +34,7 @@ from sim.vehicle import LandedState, Mode, Result
 from sim.world import World
 
 __all__ = [
+    "PX4_DISTINCT_API_PORTS",
     "PX4_SITL_HOME",
     "InProcessLink",
     "Link",
@@ -56,9 +57,13 @@ class LinkError(ValueError):
     """A link was built or used with invalid arguments (bad index, port, value)."""
 
 
+# PX4 SITL instances 0..9 send to base + i; every instance from 9 on sends to base + 9
+PX4_DISTINCT_API_PORTS = 10
+
+
 def px4_api_port(i: int, base: int = 14540) -> int:
     """The UDP port PX4 SITL instance ``i`` sends its offboard/API link to (base + i; base + 9 past 9)."""
-    return base + min(i, 9)
+    return base + min(i, PX4_DISTINCT_API_PORTS - 1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -327,10 +332,15 @@ class _Peer:
 
 
 class MavlinkLink(Link):
-    """``n`` PX4-speaking vehicles over UDP: vehicle ``i`` is heard on ``host:ports[i]`` (default
-    :func:`px4_api_port`) with system id ``sysids[i]`` (default i + 1), and answered at the address it
-    sends from. ``origin`` is the mission frame's (lat, lon, alt AMSL); ``time_scale`` the simulator's
-    speed factor (1 for PX4 SITL or a real aircraft)."""
+    """``n`` PX4-speaking vehicles over UDP: vehicle ``i`` is heard on ``host:ports[i]`` with system id
+    ``sysids[i]`` (default i + 1), and answered at the address it sends from. ``origin`` is the
+    mission frame's (lat, lon, alt AMSL); ``time_scale`` the simulator's speed factor (1 for PX4 SITL
+    or a real aircraft).
+
+    Without ``ports`` the ports are PX4 SITL's, :func:`px4_api_port` (``base_port + i``); PX4 sends
+    every instance from 9 on to ``base_port + 9``, so more than 10 vehicles need explicit ``ports``
+    (``dngvf sim`` serves ``port + i`` for any i: ``ports=tuple(range(base, base + n))``); that case is
+    refused with a :class:`LinkError` rather than guessed."""
 
     def __init__(self, n: int, *, ports: tuple[int, ...] | None = None, base_port: int = 14540,
                  host: str = "127.0.0.1", sysids: tuple[int, ...] | None = None,
@@ -339,6 +349,12 @@ class MavlinkLink(Link):
                  command_retries: int = 3, system_id: int = 245, component_id: int = 191,
                  signing_key: bytes | None = None) -> None:
         super().__init__(n, stream_hz=stream_hz, stale_after_s=stale_after_s)
+        if ports is None and n > PX4_DISTINCT_API_PORTS:
+            raise LinkError(
+                f"{n} vehicles on PX4's default API ports: PX4 SITL instances 9 and up all send to "
+                f"{base_port + PX4_DISTINCT_API_PORTS - 1}, so they tell at most {PX4_DISTINCT_API_PORTS} "
+                f"vehicles apart; pass ports= explicitly (dngvf sim serves port + i for any i: "
+                f"ports=tuple(range({base_port}, {base_port + n})))")
         ports = tuple(ports) if ports is not None else tuple(px4_api_port(i, base_port) for i in range(n))
         sysids = tuple(sysids) if sysids is not None else tuple(range(1, n + 1))
         if len(ports) != n or len(sysids) != n:

@@ -36,8 +36,9 @@ from missions.logs import FlightLog, RunStatus, Setpoint, TickSample, prepare_ru
 from sim.vehicle import Mode
 from sim.world import Placement, Turbulence, World, WorldConfig
 
-__all__ = ["PlanNotClearError", "Progress", "RunResult", "Runner", "RunnerError", "Terminated", "make_link",
-           "make_plan", "make_world", "parse_endpoint", "plan_flight", "sigterm_interrupts"]
+__all__ = ["PlanNotClearError", "Progress", "RunResult", "Runner", "RunnerError", "Terminated",
+           "endpoint_ports", "make_link", "make_plan", "make_world", "parse_endpoint", "plan_flight",
+           "sigterm_interrupts"]
 
 
 class RunnerError(ValueError):
@@ -142,12 +143,23 @@ def parse_endpoint(url: str) -> tuple[str, int]:
     return u.hostname, u.port
 
 
+def endpoint_ports(port: int, n: int) -> tuple[int, ...]:
+    """The ports ``--endpoint udp://HOST:PORT`` flies ``n`` vehicles on: ``PORT + i`` for every i, as
+    ``dngvf sim`` serves them (and PX4 SITL for its first 10 instances, the most it tells apart)."""
+    if port + n - 1 > 65535:
+        raise RunnerError(f"--endpoint port {port} leaves no room for {n} vehicles "
+                          f"(ports {port}..{port + n - 1})")
+    return tuple(range(port, port + n))
+
+
 def make_link(mission: FlightMission, endpoint: str | None = None, *, time_scale: float = 1.0) -> Link:
-    """In-process lockstep world (``endpoint`` None) or MAVLink UDP to ``endpoint``."""
+    """In-process lockstep world (``endpoint`` None) or MAVLink UDP to ``endpoint`` (vehicle i on
+    PORT + i, :func:`endpoint_ports`)."""
     if endpoint is None:
         return InProcessLink(make_world(mission))
     host, port = parse_endpoint(endpoint)
-    return MavlinkLink(mission.vehicles, base_port=port, host=host, time_scale=time_scale)
+    return MavlinkLink(mission.vehicles, ports=endpoint_ports(port, mission.vehicles), host=host,
+                       time_scale=time_scale)
 
 
 def _with_connect_timeout(plan: MissionPlan, timeout_s: float) -> MissionPlan:
@@ -342,7 +354,7 @@ def fly(mission: FlightMission, out_dir: Path | str, *, endpoint: str | None = N
         connect_timeout_s: float | None = None) -> RunResult:
     """Build the link for ``endpoint`` (in-process when None), fly, close the link."""
     if endpoint is not None:
-        parse_endpoint(endpoint)
+        endpoint_ports(parse_endpoint(endpoint)[1], mission.vehicles)
     if connect_timeout_s is not None:
         _with_connect_timeout(make_plan(mission), connect_timeout_s)  # refuse before the run directory
     plan_flight(mission)  # plan (cached) and refuse before the run directory exists

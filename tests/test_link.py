@@ -15,7 +15,7 @@ from mavlink_helpers import free_port_block
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import LocalTangentPlane, VtolState
-from missions.link import InProcessLink, Link, LinkError, MavlinkLink, Telemetry
+from missions.link import InProcessLink, Link, LinkError, MavlinkLink, Telemetry, px4_api_port
 from sim.server import ServerConfig, SimServer
 from sim.vehicle import LandedState, Mode, Result
 from sim.world import Placement, World, WorldConfig
@@ -421,3 +421,16 @@ def test_signed_server_answers_only_a_link_with_its_key(link_key: bytes | None, 
         th.join(5.0)
         srv.close()
         link.close()
+
+
+def test_default_ports_follow_px4_and_refuse_more_than_ten_vehicles() -> None:
+    assert [px4_api_port(i) for i in (0, 8, 9, 10, 12)] == [14540, 14548, 14549, 14549, 14549]
+    with pytest.raises(LinkError, match=r"11 vehicles on PX4's default API ports: .* all send to 14549.*"
+                                        r"pass ports= explicitly .*ports=tuple\(range\(14540, 14551\)\)"):
+        MavlinkLink(11)
+    base = free_port_block(12)
+    with MavlinkLink(10, base_port=base) as link:  # ten: PX4's and dngvf sim's ports agree
+        assert link.ports == tuple(range(base, base + 10))
+    with MavlinkLink(12, ports=tuple(range(base, base + 12))) as link:  # explicit: any n
+        assert link.ports == tuple(range(base, base + 12))
+        assert link.describe() == f"udp://127.0.0.1:{base}-{base + 11}"

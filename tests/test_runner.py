@@ -209,3 +209,39 @@ def test_bad_connect_timeout_is_refused_before_flying(tmp_path: Path, bad: str,
     out = tmp_path / "x"
     assert main(["run", "sitl_8vtol", "--out", str(out), "--quiet", "--connect-timeout", bad]) == 1
     assert "--connect-timeout must be > 0" in capsys.readouterr().err and not out.exists()
+
+
+def test_endpoint_ports_are_port_plus_i_for_any_team_size(tmp_path: Path) -> None:
+    from mavlink_helpers import free_port_block
+
+    from missions.link import MavlinkLink
+    from missions.runner import endpoint_ports
+    from sim.server import ServerConfig, SimServer
+    from sim.world import WorldConfig
+
+    assert endpoint_ports(14540, 12) == tuple(range(14540, 14552))  # not PX4's 14549 for i > 9
+    with pytest.raises(RunnerError, match=r"port 65530 leaves no room for 12 vehicles"):
+        endpoint_ports(65530, 12)
+    # twelve vehicles: --endpoint and `dngvf sim --vehicles 12 --port BASE --local-port BASE+12` agree
+    text = resolve_mission("sitl_8vtol").read_text().replace("vehicles = 8", "vehicles = 12")
+    (tmp_path / "m12.toml").write_text(text)
+    m = load_flight(tmp_path / "m12.toml")
+    base = free_port_block(24)
+    link = make_link(m, f"udp://127.0.0.1:{base}")
+    try:
+        assert isinstance(link, MavlinkLink) and link.ports == tuple(range(base, base + 12))
+        cfg = ServerConfig(world=WorldConfig(n_vehicles=12), port=base, local_port=base + 12)
+        with SimServer(cfg) as srv:
+            for k in range(500):  # 2 s simulated, every endpoint served at every step
+                srv.world.step()
+                for ep in srv.endpoints:
+                    ep.poll()
+                    ep.tick()
+                if k % 5 == 0:
+                    link.pump()
+            link.pump()
+        assert [i for i in range(12) if not link.heard(i)] == []  # vehicle i (system i + 1) on BASE + i
+        east = [link.telemetry(i).position_ned_m[1] for i in range(12)]  # type: ignore[union-attr]
+        assert east == pytest.approx([10.0 * i for i in range(12)], abs=0.5)  # each its own vehicle
+    finally:
+        link.close()
