@@ -29,8 +29,6 @@ from __future__ import annotations
 import argparse
 import math
 import multiprocessing as mp
-import random
-import socket
 import statistics
 import struct
 import time
@@ -44,6 +42,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.frames import euler_to_quat
 from missions.link import MavlinkLink
 from sim.endpoint import StreamRates
+from sim.ports import free_port_block
 from sim.server import ServerConfig, SimServer
 from sim.vehicle import Mode
 from sim.world import Placement, WorldConfig
@@ -59,26 +58,6 @@ OFFSET_WINDOW_S = 0.5  # simulated seconds of ATTITUDE time stamps behind the se
 
 # message type -> StreamRates field
 STREAMS = {f.name.upper(): f.name for f in fields(StreamRates)}
-
-
-def free_port_block(n: int) -> int:
-    """A base port with ``n`` consecutive UDP ports free on 127.0.0.1 (never the PX4 defaults)."""
-    rng = random.Random()
-    for _ in range(200):
-        base = rng.randrange(20000, 60000 - n)
-        socks: list[socket.socket] = []
-        try:
-            for k in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + k))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free block of UDP ports on 127.0.0.1")
 
 
 def _serve(cfg: ServerConfig, stop: EventT, ready: EventT, out: Any, max_wall_s: float,

@@ -2,31 +2,14 @@
 
 from __future__ import annotations
 
-import random
 import socket
 import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from sim.ports import free_port_block
 
-def free_port_block(n: int) -> int:
-    """A base port with n consecutive UDP ports free on 127.0.0.1 (never 14540)."""
-    rng = random.Random()
-    for _ in range(200):
-        base = rng.randrange(20000, 60000 - n)
-        socks = []
-        try:
-            for k in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + k))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free port block")
+__all__ = ["Gcs", "free_port_block"]
 
 
 class Gcs:
