@@ -11,25 +11,11 @@ from __future__ import annotations
 import argparse
 import time
 
-from sim.aircraft import Aircraft, InitialConditions
+from bench_sim_raw import raw as raw_steps  # the same trimmed fleet, nothing but run()
+
 from sim.world import Placement, World, WorldConfig
 
 N = 8
-
-
-def raw(seconds: float) -> float:
-    fleet = [Aircraft(ic=InitialConditions(lat_deg=47.0 + 1e-3 * i, alt_agl_m=100.0, airspeed_m_s=15.0,
-                                           pitch_deg=3.4)) for i in range(N)]
-    for ac in fleet:  # cruise trim, so the same kind of flight is integrated as in the world
-        ac.set_controls(0.0, 0.011, 0.0, [0.0] * 4, 0.616)
-    runs = [ac._fdm.run for ac in fleet]  # the bare JSBSim method: nothing of ours in the loop
-    steps, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        for _ in range(250):
-            for run in runs:
-                run()
-        steps += 250 * N
-    return steps / (time.perf_counter() - t0)
 
 
 def world(seconds: float, fixed_wing: bool) -> tuple[float, float]:
@@ -55,7 +41,7 @@ def main() -> None:
     args = parser.parse_args()
     cfg = WorldConfig()
     dt = cfg.physics_dt
-    r = raw(args.seconds)
+    r = raw_steps(N, args.seconds)
     print(f"{N} quadplanes, physics dt = 1/{round(1 / dt)} s, attitude loops {cfg.attitude_hz:g} Hz, "
           f"outer loops {cfg.position_hz:g} Hz, one core")
     print(f"  raw JSBSim run():        {r:>8.0f} steps/s   {r * dt / N:6.1f}x real time")
