@@ -8,6 +8,17 @@ from collections.abc import Sequence
 from .errors import AutopilotTypeError, NonFiniteError, ParameterError, ShapeError, TimeStepError
 
 
+def _to_float(value: object) -> float:
+    """``float(value)`` for what ``float()`` takes (numbers, numeric strings); ``TypeError`` otherwise."""
+    if isinstance(value, (int, float, str, bytes, bytearray)):
+        return float(value)
+    if hasattr(value, "__float__"):  # numpy scalars and 0-d arrays
+        return float(value)
+    if hasattr(value, "__index__"):
+        return float(value)
+    raise TypeError(f"float() argument must be a string or a real number, not {type(value).__name__!r}")
+
+
 def finite(name: str, value: object) -> float:
     """Return ``value`` as a float, requiring it finite."""
     if type(value) is float and value - value == 0.0:  # fast path: x - x is NaN for NaN and ±inf
@@ -15,7 +26,7 @@ def finite(name: str, value: object) -> float:
     if isinstance(value, str | bytes):  # float("5") would pass silently
         raise AutopilotTypeError(f"{name} must be a number, got {type(value).__name__}")
     try:
-        x = float(value)  # type: ignore[arg-type]
+        x = _to_float(value)
     except (TypeError, ValueError) as exc:
         raise AutopilotTypeError(f"{name} must be a number, got {type(value).__name__}") from exc
     if not math.isfinite(x):
@@ -41,7 +52,7 @@ def check_dt(dt: object) -> float:
     if isinstance(dt, str | bytes):
         raise AutopilotTypeError(f"dt must be a number, got {type(dt).__name__}")
     try:
-        x = float(dt)  # type: ignore[arg-type]
+        x = _to_float(dt)
     except (TypeError, ValueError) as exc:
         raise AutopilotTypeError(f"dt must be a number, got {type(dt).__name__}") from exc
     if not (math.isfinite(x) and x > 0.0):
@@ -55,7 +66,7 @@ def param(owner: str, name: str, value: object, *, lo: float | None = None, hi: 
     if isinstance(value, str | bytes | bool):  # True would pass as 1.0 silently
         raise AutopilotTypeError(f"{owner}.{name} must be a number, got {type(value).__name__}")
     try:
-        x = float(value)  # type: ignore[arg-type]
+        x = _to_float(value)
     except (TypeError, ValueError) as exc:
         raise AutopilotTypeError(f"{owner}.{name} must be a number, got {type(value).__name__}") from exc
     if not math.isfinite(x):

@@ -28,6 +28,7 @@ from .errors import NonFiniteError
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 ArrayOrVec = TypeVar("ArrayOrVec", np.ndarray, Vec3)
+FloatOrArray = TypeVar("FloatOrArray", float, np.ndarray)  # one number, or an array of them
 
 _TWO_PI = 2.0 * math.pi
 
@@ -175,14 +176,16 @@ class LocalTangentPlane:
             self, "_m_per_rad_lon", (prime_vertical + self.ref_alt_m) * math.cos(math.radians(lat0))
         )
 
-    def to_ned(self, lat_deg, lon_deg, alt_m):  # type: ignore[no-untyped-def]
+    def to_ned(self, lat_deg: FloatOrArray, lon_deg: FloatOrArray,
+               alt_m: FloatOrArray) -> tuple[FloatOrArray, FloatOrArray, FloatOrArray]:
         """Geodetic → local ``(north, east, down)`` in metres."""
         dlon = (lon_deg - self.ref_lon_deg + 180.0) % 360.0 - 180.0  # across the antimeridian
         north = math.radians(1.0) * (lat_deg - self.ref_lat_deg) * self._m_per_rad_lat
         east = math.radians(1.0) * dlon * self._m_per_rad_lon
         return north, east, -(alt_m - self.ref_alt_m)
 
-    def to_geodetic(self, north, east, down):  # type: ignore[no-untyped-def]
+    def to_geodetic(self, north: FloatOrArray, east: FloatOrArray,
+                    down: FloatOrArray) -> tuple[FloatOrArray, FloatOrArray, FloatOrArray]:
         """Local NED (m) → geodetic ``(lat_deg, lon_deg, alt_m)``; longitude wrapped to [-180, 180)."""
         lat = self.ref_lat_deg + math.degrees(1.0) * north / self._m_per_rad_lat
         lon = (self.ref_lon_deg + math.degrees(1.0) * east / self._m_per_rad_lon + 180.0) % 360.0 - 180.0

@@ -231,4 +231,4 @@ class McAttitudeControl:
                 self._integ[i] = max(-ilim, min(ilim, self._integ[i] + ki * e * dt))
             torque[i] = max(-1.0, min(1.0, u))
         motors = _mix_quad_x(thrust, torque[0], torque[1], torque[2])
-        return McActuators(motors, (torque[0], torque[1], torque[2]), sp)  # type: ignore[arg-type]
+        return McActuators(motors, (torque[0], torque[1], torque[2]), sp)

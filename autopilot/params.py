@@ -12,20 +12,24 @@ constants and inverted limits (min > max) raise :class:`~autopilot.errors.Parame
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
+from typing import TYPE_CHECKING
 
 from ._validation import ordered, param
 from .errors import AutopilotTypeError
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 _POS = {"lo": 0.0, "lo_open": True}  # strictly positive
 _NONNEG = {"lo": 0.0}
 
 
-def _check(obj: object, rules: dict[str, dict]) -> None:
+def _check(obj: DataclassInstance, rules: dict[str, dict]) -> None:
     owner = type(obj).__name__
     speeds = getattr(obj, "airspeed", None)
     if speeds is not None and not isinstance(speeds, FwAirspeedParams):
         raise AutopilotTypeError(f"{owner}.airspeed must be FwAirspeedParams, got {type(speeds).__name__}")
-    for f in fields(obj):  # type: ignore[arg-type]
+    for f in fields(obj):
         if f.name in rules:
             param(owner, f.name, getattr(obj, f.name), **rules[f.name])
 

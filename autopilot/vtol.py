@@ -62,7 +62,7 @@ class VtolTransition:
             raise ParameterError(f"params must be VtolParams, got {type(self.params).__name__}")
         if state not in (VtolState.MC, VtolState.FW):
             raise ParameterError(f"state must be VtolState.MC or VtolState.FW, got {state!r}")
-        self._initial = state
+        self._initial: VtolState = state
         self.reset()
 
     def reset(self) -> None:

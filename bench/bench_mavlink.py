@@ -16,12 +16,14 @@ Then, for a window of wall time W (simulated T = W × speed), it measures:
 * setpoint-to-actuation latency: send → echo received (wall ms), and send → the vehicle's ATTITUDE
   roll crossing the middle of a ±15° roll reversal (simulated ms: link plus the vehicle's response).
 
-Speeds are tried in increasing order until one fails (``--all`` tries them all); a speed is tried up to
-``--repeat`` times (default 2) and passes if one try does, since other work on the machine can preempt
-the server. The server's CPU per 1x of simulated time is printed too: its ceiling on a free core.
-Every child is stopped (event, then terminate, then kill) and every socket closed.
+Speeds are tried in increasing order until one does not hold (``--all`` tries them all). Each speed is
+tried ``--repeat`` times (default 3): the table shows, per speed, how many tries held and the median
+over the tries of every figure, and the speed holds when a strict majority of its tries do (one lucky
+try on a machine that preempts the server is not a speed held, nor is one unlucky try a failure).
+The server's CPU per 1x of simulated time is printed too: its ceiling on a free core. Every child is
+stopped (event, then terminate, then kill) and every socket closed.
 
-    PYTHONPATH=. python bench/bench_mavlink.py [--speeds 1,2,5,8,12,16] [--window 3] [--repeat 2] [--all]
+    PYTHONPATH=. python bench/bench_mavlink.py [--speeds 1,2,5,8,12,16] [--window 3] [--repeat 3] [--all]
 """
 
 from __future__ import annotations
@@ -165,6 +167,7 @@ class Trial:
     reason: str
     sim_window_s: float = 0.0
     worst_rate: tuple[str, int, float, float] = ("", 0, 0.0, 0.0)  # type, vehicle, measured, expected
+    worst_err: float = math.inf  # its |count − expected| over the tolerance (> 1: off rate)
     rates_ok: bool = False
     late_max_s: float = math.nan
     late_med_s: float = math.nan
@@ -289,7 +292,7 @@ def trial(speed: float, window_s: float, profile: bool = False) -> Trial:
                     rates_ok = False
                 if err > worst[4]:
                     worst = (kind, i, got / t_sim, hz, err)
-        res.worst_rate = worst[:4]
+        res.worst_rate, res.worst_err = worst[:4], worst[4]
         res.rates_ok = rates_ok
         late = [s.echo_sim - s.server_sim for s in sent if s.echo_sim is not None]
         res.setpoints_sent = len(sent)
@@ -302,8 +305,8 @@ def trial(speed: float, window_s: float, profile: bool = False) -> Trial:
         res.actuation_sim_ms = (_pct(act, 0.5), max(act, default=math.nan))
         reasons = []
         if not rates_ok:
-            kind, i, got, hz = res.worst_rate
-            reasons.append(f"{kind} of vehicle {i} at {got:.1f} Hz (want {hz:g})")
+            kind, i, rate, hz = res.worst_rate
+            reasons.append(f"{kind} of vehicle {i} at {rate:.1f} Hz (want {hz:g})")
         if not late or res.late_max_s > period:
             reasons.append(f"setpoint {res.late_max_s * 1000:.0f} ms late (> {period * 1000:.0f})")
         if res.unechoed:
@@ -326,56 +329,96 @@ def trial(speed: float, window_s: float, profile: bool = False) -> Trial:
             print(report["profile"])
 
 
+def _median(xs: list[float]) -> float:
+    """The median of the finite values of ``xs`` (NaN if none)."""
+    ok = [x for x in xs if math.isfinite(x)]
+    return statistics.median(ok) if ok else math.nan
+
+
+def _server_cpu(r: Trial) -> tuple[float, float, float]:
+    """The server's CPU share of one core, that per 1x of simulated time, and 1 / that: its ceiling
+    (speed factor) on a free core."""
+    srv = r.server
+    cpu = srv["cpu_s"] / srv["wall_s"] if srv.get("wall_s") else math.nan
+    per_x = cpu / srv["achieved"] if srv.get("achieved") else math.nan
+    return cpu, per_x, (1.0 / per_x if per_x > 0 else math.nan)
+
+
+@dataclass
+class SpeedResult:
+    """Every try at one speed: it holds when a strict majority of them does."""
+
+    speed: float
+    tries: list[Trial]
+
+    @property
+    def held(self) -> int:
+        return sum(r.ok for r in self.tries)
+
+    @property
+    def ok(self) -> bool:
+        return 2 * self.held > len(self.tries)
+
+    def median(self, get: Any) -> float:
+        return _median([float(get(r)) for r in self.tries])
+
+    def row(self) -> str:
+        ts = self.tries
+        m = self.median
+        # the worst stream of the median try (by how far its worst stream is off)
+        mid = sorted(ts, key=lambda r: r.worst_err)[(len(ts) - 1) // 2]
+        kind, i, got, hz = mid.worst_rate
+        worst = f"{kind}[{i}] {got:.2f}/{hz:g}"
+        late = f"{1000 * m(lambda r: r.late_med_s):.0f}/{1000 * m(lambda r: r.late_max_s):.0f}"
+        echo = "/".join(f"{m(lambda r, k=k: r.echo_wall_ms[k]):.1f}" for k in range(3))
+        act = "/".join(f"{m(lambda r, k=k: r.actuation_sim_ms[k]):.0f}" for k in range(2))
+        cpu = f"{m(lambda r: _server_cpu(r)[0]):.0%}/{m(lambda r: r.client_cpu):.0%}"
+        per_x = f"{m(lambda r: _server_cpu(r)[1]):.1%}"
+        fails = [f"try {k + 1}: {r.reason}" for k, r in enumerate(ts) if not r.ok]
+        return (f"{self.speed:>6g} {f'{self.held}/{len(ts)}':>5} {'yes' if self.ok else 'NO':>4} "
+                f"{m(lambda r: r.server.get('achieved', math.nan)):>8.2f} "
+                f"{m(lambda r: 1000 * r.server.get('max_lag_s', math.nan)):>7.1f} "
+                f"{worst:>34} {late:>16} {echo:>25} {act:>13} {cpu:>11} {per_x:>10}"
+                + (f"  ({' | '.join(fails)})" if fails else ""))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--speeds", default="1,2,5,8,12,16,20,24",
                         help="speed factors to try, increasing (default 1,2,5,8,12,16,20,24)")
     parser.add_argument("--window", type=float, default=3.0,
                         help="wall seconds measured per speed (at least 10 simulated seconds)")
-    parser.add_argument("--all", action="store_true", help="go on past the first failing speed")
-    parser.add_argument("--repeat", type=int, default=2,
-                        help="tries per speed; it passes if one does (the machine may be shared)")
+    parser.add_argument("--all", action="store_true", help="go on past the first speed that does not hold")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="tries per speed (default 3); a speed holds when most of them do, and the "
+                        "table shows the median over them")
     parser.add_argument("--profile", action="store_true", help="cProfile the server child (top 18)")
     args = parser.parse_args()
     speeds = [float(s) for s in args.speeds.split(",")]
+    if args.repeat < 1:
+        parser.error(f"--repeat must be >= 1, got {args.repeat}")
     per = sum(r for r in (getattr(StreamRates(), f.name) for f in fields(StreamRates)))
     print(f"{N} vehicles, SimServer child process, MavlinkLink client; guidance {GUIDANCE_HZ:g} Hz, "
           f"stream 20 Hz, ATTITUDE_TARGET echo {ECHO_HZ:g} Hz; {per - 10 + ECHO_HZ:g} messages per "
-          f"simulated second per vehicle; rate tolerance ±(1 + {RATE_TOL:.0%})")
-    print(f"{'speed':>6} {'ok':>3} {'server x':>8} {'lag ms':>7} {'worst stream (Hz/want)':>34} "
+          f"simulated second per vehicle; rate tolerance ±(1 + {RATE_TOL:.0%}); {args.repeat} tries per "
+          f"speed: medians over them, 'held' the tries that held, 'ok' when most did")
+    print(f"{'speed':>6} {'held':>5} {'ok':>4} {'server x':>8} {'lag ms':>7} {'worst stream (Hz/want)':>34} "
           f"{'late med/max ms':>16} {'echo wall ms med/p95/max':>25} {'actuation ms':>13} "
           f"{'cpu srv/cli':>11} {'srv cpu/1x':>10}")
     best = None
     ceiling: list[float] = []
     for sp in speeds:
-        for _ in range(max(1, args.repeat)):
-            r = trial(sp, args.window, args.profile)
-            if r.ok:
-                break
-        srv = r.server
-        kind, i, got, hz = r.worst_rate
-        cpu_srv = srv.get("cpu_s", math.nan) / srv.get("wall_s", math.nan) if srv.get("wall_s") else math.nan
-        # server CPU (share of one core) per 1x of simulated time: 1 / this is its ceiling on a free core
-        cpu_per_x = cpu_srv / srv["achieved"] if srv.get("achieved") else math.nan
-        ceiling.append(1.0 / cpu_per_x if cpu_per_x > 0 else math.nan)
-        e = r.echo_wall_ms
-        print(f"{sp:>6g} {'yes' if r.ok else 'NO':>3} {srv.get('achieved', math.nan):>8.2f} "
-              f"{1000 * srv.get('max_lag_s', math.nan):>7.1f} "
-              f"{f'{kind}[{i}] {got:.2f}/{hz:g}':>34} "
-              f"{f'{1000 * r.late_med_s:.0f}/{1000 * r.late_max_s:.0f}':>16} "
-              f"{f'{e[0]:.1f}/{e[1]:.1f}/{e[2]:.1f}':>25} "
-              f"{f'{r.actuation_sim_ms[0]:.0f}/{r.actuation_sim_ms[1]:.0f}':>13} "
-              f"{f'{cpu_srv:.0%}/{r.client_cpu:.0%}':>11} "
-              f"{f'{cpu_per_x:.1%}':>10}"
-              + ("" if r.ok else f"  ({r.reason})"), flush=True)
-        if r.ok:
+        res = SpeedResult(sp, [trial(sp, args.window, args.profile) for _ in range(args.repeat)])
+        ceiling += [_server_cpu(r)[2] for r in res.tries]
+        print(res.row(), flush=True)
+        if res.ok:
             best = sp
         elif not args.all:
             break
-    print(f"highest speed factor with every stream at its rate and no setpoint late by more than "
-          f"{1000 / GUIDANCE_HZ:.0f} ms: {best if best is not None else 'none'}"
+    print(f"highest speed factor at which most tries kept every stream at its rate and no setpoint late "
+          f"by more than {1000 / GUIDANCE_HZ:.0f} ms: {best if best is not None else 'none'}"
           f"{'x' if best is not None else ''} ({N} vehicles; target 5x); the server alone on a free core "
-          f"would keep up to ~{statistics.median(ceiling):.0f}x")
+          f"would keep up to ~{_median(ceiling):.0f}x (median over every try)")
 
 
 if __name__ == "__main__":

@@ -44,10 +44,21 @@ def as_float_array(name: str, value: object, shape: Sequence[int | None] | None 
     return arr
 
 
+def to_float(value: object) -> float:
+    """``float(value)`` for what ``float()`` takes (numbers, numeric strings); ``TypeError`` otherwise."""
+    if isinstance(value, (int, float, str, bytes, bytearray)):
+        return float(value)
+    if hasattr(value, "__float__"):  # numpy scalars and 0-d arrays
+        return float(value)
+    if hasattr(value, "__index__"):
+        return float(value)
+    raise TypeError(f"float() argument must be a string or a real number, not {type(value).__name__!r}")
+
+
 def positive(name: str, value: object, *, allow_zero: bool = False) -> float:
     """Return ``value`` as a float, requiring it finite and > 0 (or >= 0)."""
     try:
-        x = float(value)  # type: ignore[arg-type]
+        x = to_float(value)
     except (TypeError, ValueError) as exc:
         raise GuidanceTypeError(f"{name} must be a number, got {type(value).__name__}") from exc
     if not np.isfinite(x) or x < 0 or (x == 0 and not allow_zero):

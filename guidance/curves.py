@@ -446,7 +446,8 @@ class C2Profile:
             raise ParameterError(
                 f"a periodic profile needs values[0] == values[-1], got {y[0]!r} and {y[-1]!r}"
             )
-        self.knots, self.values = x, y
+        self.knots: np.ndarray | None = x  # None for a constant profile
+        self.values: np.ndarray | None = y
         self.constant_value: float | None = None
         self._spline = CubicSpline(x, y, bc_type="periodic" if self.periodic else "not-a-knot")
         self.domain = (float(x[0]), float(x[-1]))
@@ -480,6 +481,7 @@ class C2Profile:
     def __repr__(self) -> str:
         if self.constant_value is not None:
             return f"C2Profile.constant({self.constant_value!r})"
+        assert self.knots is not None  # set whenever constant_value is None
         return f"C2Profile({len(self.knots)} knots, periodic={self.periodic}, domain={self.domain})"
 
     def __call__(self, tau: object, nu: int = 0) -> np.ndarray:
@@ -501,6 +503,7 @@ class C2Profile:
         if self.periodic:
             tau = x0 + np.mod(tau - x0, self.period)
         i = np.searchsorted(self._inner, tau, side="right")  # clamped to the end intervals
+        assert self.knots is not None  # set whenever constant_value is None
         s = tau - self.knots[i]
         c = self._c[i].T  # (4, n)
         return np.stack(

@@ -31,15 +31,18 @@ Choices where the paper is inconsistent (see ``docs/fields.md``):
   path as for the surface.
 * Near ``‖χt^ph + χn^ph‖ → 0`` the paper says to adapt the convergence gain. We scale all ``k_i``
   by the factor ``α`` nearest 1 for which ``‖J w - α K φ‖ = ε ‖J w‖`` whenever the unadapted norm
-  falls below ``ε ‖J w‖`` (``ε = singular_threshold``). ``α`` stays within about ``1 ± 2ε``.
+  falls below ``ε ‖J w‖`` (``ε = singular_threshold``). The root used satisfies
+  ``|α - 1| ≤ ε / √(1 - ε²)`` (docs/fields.md).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal, overload
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._validation import as_float_array, positive, positive_vector
 from .errors import (
@@ -52,7 +55,7 @@ from .errors import (
     UnknownFieldError,
 )
 from .graph import Formation, Graph
-from .surfaces import dims
+from .surfaces import Surface, dims
 
 FIELD_NAMES = ("gvf", "dgvf", "ngvf", "dngvf")
 _VARIANTS = {  # name -> (decoupled coordination, non-uniform speed)
@@ -105,13 +108,13 @@ class GuidingField:
     def __init__(
         self,
         name: str,
-        surface: object,
+        surface: Surface,
         graph: Graph,
         formation: Formation,
         *,
-        k: object,
-        kc: object,
-        v: object,
+        k: ArrayLike,
+        kc: ArrayLike,
+        v: ArrayLike,
         vc: float,
         singular_threshold: float = 0.1,
         allow_no_spanning_tree: bool = False,
@@ -183,11 +186,11 @@ class GuidingField:
     # -- evaluation --------------------------------------------------------------------------
     def __call__(self, xi: object) -> np.ndarray:
         """``ξ̇`` of shape (n, d + m) at the state ``xi`` of shape (n, d + m)."""
-        return self._evaluate(xi, full=False)  # type: ignore[return-value]
+        return self._evaluate(xi, full=False)
 
     def terms(self, xi: object) -> FieldTerms:
         """All terms and diagnostics at ``xi`` (see :class:`FieldTerms`)."""
-        return self._evaluate(xi, full=True)  # type: ignore[return-value]
+        return self._evaluate(xi, full=True)
 
     def coordination_error(self, tau: object) -> np.ndarray:
         """``e_c`` of eq. (16), shape (n, m), from virtual coordinates ``tau`` of shape (n, m)."""
@@ -198,7 +201,7 @@ class GuidingField:
         if self._f_and_j is not None:
             f, jac = self._f_and_j(tau)
         else:
-            f, jac = self.surface.f(tau), self.surface.jacobian(tau)  # type: ignore[attr-defined]
+            f, jac = self.surface.f(tau), self.surface.jacobian(tau)
         f, jac = np.asarray(f, dtype=float), np.asarray(jac, dtype=float)
         n = tau.shape[0]
         if f.shape != (n, self.d) or jac.shape != (n, self.d, self.m):
@@ -222,6 +225,10 @@ class GuidingField:
             )
         return norm
 
+    @overload
+    def _evaluate(self, xi_in: object, full: Literal[False]) -> np.ndarray: ...
+    @overload
+    def _evaluate(self, xi_in: object, full: Literal[True]) -> FieldTerms: ...
     def _evaluate(self, xi_in: object, full: bool) -> np.ndarray | FieldTerms:
         d, m, n = self.d, self.m, self.n
         xi = as_float_array("xi", xi_in, (n, d + m))
@@ -305,7 +312,7 @@ class GuidingField:
         )
 
 
-def _vec(value: object, length: int) -> object:
+def _vec(value: ArrayLike, length: int) -> object:
     """Broadcast a scalar gain to ``length`` entries; leave sequences to be shape-checked."""
     if np.ndim(value) == 0:
         return [value] * length
@@ -315,12 +322,12 @@ def _vec(value: object, length: int) -> object:
 def make_field(
     name: str,
     *,
-    surface: object,
+    surface: Surface,
     graph: Graph,
     formation: Formation,
-    k: object = (0.1, 0.1, 0.1),
-    kc: object = (0.5, 0.2),
-    v: object = (0.0, 1.0),
+    k: ArrayLike = (0.1, 0.1, 0.1),
+    kc: ArrayLike = (0.5, 0.2),
+    v: ArrayLike = (0.0, 1.0),
     vc: float = 10.0,
     singular_threshold: float = 0.1,
     allow_no_spanning_tree: bool = False,
@@ -330,7 +337,8 @@ def make_field(
 
     Parameters
     ----------
-    surface : object with ``f(tau)`` and ``jacobian(tau)`` (see :mod:`guidance.surfaces`)
+    surface : any :class:`~guidance.surfaces.Surface`: ``f(tau)`` and ``jacobian(tau)``
+        (see :mod:`guidance.surfaces`)
     graph, formation : coordination graph and desired differences, for the same ``n`` robots
     k : convergence gains k_1..k_d (> 0), scalar or length d
     kc : coordination gains k_c1..k_cm (> 0), scalar or length m

@@ -40,12 +40,14 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import Enum
+from typing import TypeVar
 
 import numpy as np
 
 from ._validation import as_float_array, positive
 from .errors import GuidanceTypeError, NonFiniteError, ParameterError, ShapeError
 from .fields import FieldTerms, GuidingField
+from .surfaces import Surface
 
 # state entries beyond this magnitude count as divergence (the run stops there)
 _BLOWUP = 1e9
@@ -74,7 +76,10 @@ class TauIntegrator(Enum):
         return _parse_enum(cls, value, "integrator")
 
 
-def _parse_enum(cls: type[Enum], value: object, what: str) -> Enum:  # type: ignore[type-arg]
+_E = TypeVar("_E", bound=Enum)
+
+
+def _parse_enum(cls: type[_E], value: object, what: str) -> _E:
     if isinstance(value, cls):
         return value
     for member in cls:
@@ -179,7 +184,7 @@ def _trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def scatter_positions(
-    surface: object, tau0: object, rng: np.random.Generator, spread: float
+    surface: Surface, tau0: object, rng: np.random.Generator, spread: float
 ) -> np.ndarray:
     """Initial states ``[f(τ0) + U(-spread, spread)^d, τ0]``, shape (n, d + m), drawn from ``rng``.
 
@@ -189,7 +194,7 @@ def scatter_positions(
     if not isinstance(rng, np.random.Generator):
         raise GuidanceTypeError(f"rng must be a numpy Generator, got {type(rng).__name__}")
     tau = as_float_array("tau0", tau0, (None, None))
-    f0 = np.asarray(surface.f(tau), dtype=float)  # type: ignore[attr-defined]
+    f0 = np.asarray(surface.f(tau), dtype=np.float64)
     width = positive("spread", spread, allow_zero=True)
     x0 = f0 + rng.uniform(-width, width, size=f0.shape)
     return np.concatenate([x0, tau], axis=1)

@@ -17,11 +17,11 @@ import dataclasses
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Protocol, Self, runtime_checkable
+from typing import Any, ClassVar, Protocol, Self, runtime_checkable
 
 import numpy as np
 
-from ._validation import as_float_array, positive
+from ._validation import as_float_array, positive, to_float
 from .errors import GuidanceTypeError, ParameterError
 
 __all__ = [
@@ -38,8 +38,11 @@ __all__ = [
 class Obstacle(Protocol):
     """What the planner needs from an obstacle."""
 
-    name: str
-    inflation: float
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def inflation(self) -> float: ...
 
     def signed_distance(self, points: object) -> np.ndarray: ...
 
@@ -59,7 +62,7 @@ def _vec(name: str, value: object, n: int) -> tuple[float, ...]:
 
 def _finite(name: str, value: object) -> float:
     try:
-        x = float(value)  # type: ignore[arg-type]
+        x = to_float(value)
     except (TypeError, ValueError) as exc:
         raise GuidanceTypeError(f"{name} must be a number, got {type(value).__name__}") from exc
     if not math.isfinite(x):
@@ -74,6 +77,9 @@ def _name(value: object) -> str:
 
 
 class _Inflatable:
+    """Mixin for frozen dataclasses with an ``inflation`` field."""
+
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]  # set by @dataclass on the subclass
     inflation: float
 
     def inflated(self, d: float) -> Self:
@@ -178,14 +184,14 @@ class Box(_Inflatable):
         return np.asarray(self.lo) - d, np.asarray(self.hi) + d
 
 
-def _check_obstacles(obstacles: Iterable[object]) -> tuple[Obstacle, ...]:
+def _check_obstacles(obstacles: Iterable[Obstacle]) -> tuple[Obstacle, ...]:
     obs = tuple(obstacles)
     for i, o in enumerate(obs):
         if not callable(getattr(o, "signed_distance", None)):
             raise GuidanceTypeError(
                 f"obstacles[{i}] must have signed_distance(points); got {type(o).__name__}"
             )
-    return obs  # type: ignore[return-value]
+    return obs
 
 
 def signed_distances(obstacles: Sequence[Obstacle], points: object) -> np.ndarray:

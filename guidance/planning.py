@@ -36,6 +36,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TypedDict
 
 import numpy as np
 from scipy.optimize import minimize
@@ -62,7 +63,8 @@ class PlanSettings:
     """Planner parameters (lengths in metres, angles in radians).
 
     ``d_safe``: required clearance; ``k_min``/``k_max``: bounds on the scale (``k_min`` is also the
-    surface's); ``beta_max``: bound on ``|β|``; ``spacing_m``: τ_r sampling step along the
+    surface's); ``beta_max``: bound on the knots' ``|β|`` (the C² spline between knots may exceed it by
+    a fraction of a degree, docs/planning.md); ``spacing_m``: τ_r sampling step along the
     reference; ``n_tau_f``: τ_f samples per cross-section; ``transition_m``: anchor spacing (the
     length over which a change fades); ``window_m``: a knot's ``(k, β)`` must clear every sampled
     cross-section within ``window_m`` of it, and a worst point that close tightens the knot;
@@ -143,6 +145,16 @@ class PlanStep:
     beta_before: float = math.nan
     k: float = math.nan
     beta: float = math.nan
+
+
+class _StepHead(TypedDict):
+    """The fields of a :class:`PlanStep` known before the iteration acts."""
+
+    iteration: int
+    worst_clearance_m: float
+    tau_r: float
+    tau_f: float
+    obstacle: str
 
 
 @dataclass(frozen=True)
@@ -472,9 +484,9 @@ class _Planner:
             d = d.reshape(len(near), len(taus), n, -1)
             return d.transpose(2, 0, 1, 3).reshape(n, -1)
 
-        kk, bb = np.meshgrid(np.linspace(st.k_lo, st.k_max, st.grid_k),
-                             np.linspace(-st.beta_max, st.beta_max, st.grid_beta), indexing="ij")
-        kk, bb = kk.ravel(), bb.ravel()
+        k_grid, b_grid = np.meshgrid(np.linspace(st.k_lo, st.k_max, st.grid_k),
+                                     np.linspace(-st.beta_max, st.beta_max, st.grid_beta), indexing="ij")
+        kk, bb = k_grid.ravel(), b_grid.ravel()
         gmin = g_batch(kk, bb).min(axis=1)
         cost = (kk - k0) ** 2 + (bb - b0) ** 2
         starts = [(min(max(k0, st.k_lo), st.k_max), min(max(b0, -st.beta_max), st.beta_max))]
@@ -540,8 +552,8 @@ def plan_surface(
         worst = float(clear_rows[i, j])
         need = st.d_safe + float(guard[i, j])
         name = pl._which(pts[i, j]) if obs and math.isfinite(worst) else ""
-        step = {"iteration": iterations, "worst_clearance_m": worst, "tau_r": float(pl.tau_r[i]),
-                "tau_f": float(pl.tau_f[j]), "obstacle": name}
+        step: _StepHead = {"iteration": iterations, "worst_clearance_m": worst,
+                           "tau_r": float(pl.tau_r[i]), "tau_f": float(pl.tau_f[j]), "obstacle": name}
         if excess[i, j] >= 0.0:
             history.append(PlanStep(**step, action="clear"))
             status, message = "clear", (

@@ -20,6 +20,7 @@ closes exactly.
 from __future__ import annotations
 
 import math
+from typing import Literal, overload
 
 import numpy as np
 
@@ -199,7 +200,9 @@ class PTFrameSurface:
             )
         self._k_const = self.scale.constant_value
         self._b_const = self.rotation.constant_value
-        self._hermite = isinstance(reference, HermiteCurve)
+        # the reference as a HermiteCurve when it is one (its segments become the pieces)
+        self._hermite_ref = reference if isinstance(reference, HermiteCurve) else None
+        self._hermite = self._hermite_ref is not None
         # the package's own curves skip re-validating tau (already checked here)
         own = (HermiteCurve, Line, Circle, AppendixACurve)
         self._ref_eval = reference.evaluate if isinstance(reference, own) else (
@@ -220,8 +223,8 @@ class PTFrameSurface:
     def _derivs(self, tau: np.ndarray, sub: np.ndarray) -> np.ndarray:
         """Reference ``[F, F', F'', F''']`` ``(4, J, K, 3)`` at ``tau`` ``(J, K)`` of sub-intervals
         ``sub`` ``(J,)``; Hermite curves use the sub-interval's own segment (left limits at knots)."""
-        if self._hermite:
-            ref: HermiteCurve = self.reference  # type: ignore[assignment]
+        ref = self._hermite_ref
+        if ref is not None:
             seg = self._seg_of[sub][:, None]
             s = tau - ref.knots[seg]
             c = ref.coefficients[seg]  # (J, 1, 4, 3)
@@ -239,8 +242,8 @@ class PTFrameSurface:
 
     def _build(self, n_pieces: int) -> None:
         a, b = self.domain_r
-        if self._hermite:
-            ref: HermiteCurve = self.reference  # type: ignore[assignment]
+        ref = self._hermite_ref
+        if ref is not None:
             breaks = np.asarray(ref.knots, dtype=float).copy()
         else:
             breaks = np.linspace(a, b, n_pieces + 1)
@@ -371,10 +374,10 @@ class PTFrameSurface:
         dth[:, :5] = coef[:, 1:] * np.arange(1.0, 6.0)
         axis_rows = np.zeros((j, 6, 3))
         axis_rows[:, 0] = ax
-        if not self._hermite:
+        ref = self._hermite_ref
+        if ref is None:
             cols = [axis_rows, coef[:, :, None], dth[:, :, None]]
             return np.ascontiguousarray(np.concatenate(cols, axis=2))
-        ref: HermiteCurve = self.reference  # type: ignore[assignment]
         c = ref.coefficients[self._seg_of]  # (J, 4, 3) around the segment's knot
         delta = (br[:-1] - ref.knots[self._seg_of])[:, None]
         # re-centre the cubic at the sub-interval start: d_m = F^(m)(lo) / m!
@@ -461,6 +464,12 @@ class PTFrameSurface:
             tpu, tpv, tw = tpu * inside, tpv * inside, tw * inside
         return c, (inv, u * w, rq, w), th, tpu, tpv, tw, x + a, ext, inside
 
+    @overload
+    def frame(self, tau_r: object, *, derivative: Literal[False] = False) -> np.ndarray: ...
+    @overload
+    def frame(self, tau_r: object, *, derivative: Literal[True]) -> tuple[np.ndarray, np.ndarray]: ...
+    @overload
+    def frame(self, tau_r: object, *, derivative: bool) -> np.ndarray | tuple[np.ndarray, np.ndarray]: ...
     def frame(self, tau_r: object, *, derivative: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """PT frame ``M = [T N1 N2]`` (columns) at ``tau_r`` ``(n,)``: ``(n, 3, 3)``.
 

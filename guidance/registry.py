@@ -14,14 +14,14 @@ import numpy as np
 
 from .curves import C2Profile, Circle, Line
 from .ptframe import PTFrameSurface, appendix_a_surface, appendix_b_surface
-from .surfaces import CirclePath, Cylinder, Plane, SurfaceCheck, Torus, check_surface
+from .surfaces import CirclePath, Cylinder, Plane, Surface, SurfaceCheck, Torus, check_surface
 
 
 @dataclass(frozen=True)
 class SurfaceEntry:
     """A surface type's example: ``make()`` builds it; τ is sampled in ``[low, high)`` per axis."""
 
-    make: Callable[[], object]
+    make: Callable[[], Surface]
     low: tuple[float, ...]
     high: tuple[float, ...]
 

@@ -197,7 +197,7 @@ class SurfaceCheckError(GuidanceTypeError):
 
 
 def check_surface(
-    surface: object,
+    surface: Surface,
     tau: object | None = None,
     *,
     n_points: int = 64,
@@ -235,8 +235,8 @@ def check_surface(
             raise ShapeError("tau must hold at least one point, got shape (0, m)")
     n = pts.shape[0]
     name = type(surface).__name__
-    val = np.asarray(surface.f(pts))  # type: ignore[attr-defined]
-    jac = np.asarray(surface.jacobian(pts))  # type: ignore[attr-defined]
+    val = np.asarray(surface.f(pts))
+    jac = np.asarray(surface.jacobian(pts))
     if val.shape != (n, d):
         raise SurfaceCheckError(f"{name}.f returned shape {val.shape}, expected {(n, d)}")
     if jac.shape != (n, d, m):
@@ -245,8 +245,8 @@ def check_surface(
         raise SurfaceCheckError(f"{name} returned non-finite values")
     # batch rule: evaluating rows alone gives the same numbers
     for i in range(min(n, 4)):
-        one_v = np.asarray(surface.f(pts[i : i + 1]))  # type: ignore[attr-defined]
-        one_j = np.asarray(surface.jacobian(pts[i : i + 1]))  # type: ignore[attr-defined]
+        one_v = np.asarray(surface.f(pts[i : i + 1]))
+        one_j = np.asarray(surface.jacobian(pts[i : i + 1]))
         if not (np.allclose(one_v[0], val[i], rtol=1e-12, atol=1e-12)
                 and np.allclose(one_j[0], jac[i], rtol=1e-12, atol=1e-12)):
             raise SurfaceCheckError(f"{name}: batched evaluation differs from row {i} alone")
@@ -256,8 +256,8 @@ def check_surface(
         plus, minus = pts.copy(), pts.copy()
         plus[:, k] += h
         minus[:, k] -= h
-        fp = np.asarray(surface.f(plus))  # type: ignore[attr-defined]
-        fm = np.asarray(surface.f(minus))  # type: ignore[attr-defined]
+        fp = np.asarray(surface.f(plus))
+        fm = np.asarray(surface.f(minus))
         fd[:, :, k] = (fp - fm) / (2.0 * h)[:, None]
     err = np.abs(fd - jac)
     scale = np.maximum(np.abs(fd), np.abs(jac))

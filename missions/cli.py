@@ -3,9 +3,21 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
+import socket
 import sys
 from collections.abc import Sequence
+
+from autopilot.errors import AutopilotError
+from guidance.errors import GuidanceError
+from sim.errors import SimError
+
+from .compare import CompareError
+from .config import MissionConfigError
+from .errors import CommandLineError
+from .logs import RunDirExistsError
+from .runner import RunnerError
 
 # modules that expose ``register(subparsers)``; each adds one subcommand whose handler is
 # stored as ``func`` and returns the process exit code
@@ -19,6 +31,28 @@ COMMAND_MODULES = [
     "missions.cmd_compare",
     "missions.cmd_paper",
 ]
+
+
+# The project's own input errors: a bad mission file or option, a run directory that exists, a result
+# directory that is not one; each message names the input. They end with one line and exit status 1.
+USER_ERRORS: tuple[type[Exception], ...] = (
+    CommandLineError, MissionConfigError, RunnerError, RunDirExistsError, CompareError,
+    GuidanceError, AutopilotError, SimError,
+)
+# OSErrors about a path or address the user gave (the message names it); any other OSError is not
+# the user's to fix from a message and shows its traceback.
+USER_OS_ERRORS: tuple[type[OSError], ...] = (
+    FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError,
+    socket.gaierror,  # a host name that does not resolve
+)
+_USER_ERRNOS = frozenset({errno.EADDRINUSE, errno.EADDRNOTAVAIL})  # a port in use, an address not ours
+
+
+def is_user_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is the user's input refused (one line) rather than a bug (a traceback)."""
+    if isinstance(exc, USER_ERRORS + USER_OS_ERRORS):
+        return True
+    return isinstance(exc, OSError) and exc.errno in _USER_ERRNOS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,8 +74,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (ValueError, TypeError, OSError) as exc:
-        # user-facing errors (bad files, bad parameters) end with one clear line, not a traceback
+    except Exception as exc:
+        if not is_user_error(exc):
+            raise  # a bug: the traceback, and exit status 1 from the interpreter
         print(f"dngvf {args.command}: error: {exc}", file=sys.stderr)
         return 1
 

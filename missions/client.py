@@ -13,6 +13,8 @@ integrated on sub-steps with classic RK4, ``x`` moving at the measured ground ve
 normalized fields multiply the consensus rate by ``≈ v_c / ‖χt^ph + χn^ph‖``, so one Euler step per
 tick is unstable at 5 Hz; the sub-step count is chosen from a bound on the consensus' fastest rate
 (``k_c · max(scale · r) · 2 · max in-degree``) so that ``h' · rate ≤ 2`` (RK4's real-axis limit is 2.78).
+A tick whose bound asks more than ``max_tau_substeps`` is flown with the maximum, counted
+(:attr:`MissionResult.tau_substep_limit_hits`) and, the first time, warned in the events.
 
 A vehicle whose telemetry goes stale leaves the team: its setpoint stream is stopped (its own
 offboard-loss failsafe takes over, RTL on PX4), the field is rebuilt on the remaining vehicles'
@@ -43,6 +45,8 @@ __all__ = [
     "MissionPlan",
     "MissionResult",
     "Stage",
+    "rk4_tau",
+    "tau_consensus_rate",
 ]
 
 Vec3 = tuple[float, float, float]
@@ -78,7 +82,7 @@ class GuidanceSpec:
     ``x = position_enu - offset_enu``.
     """
 
-    surface: object
+    surface: g.Surface
     graph: g.Graph
     formation: g.Formation
     name: str = "dngvf"
@@ -177,6 +181,7 @@ class MissionResult:
     ticks: tuple[GuidanceTick, ...]
     events: tuple[str, ...]
     reason: str = ""  # why it ended early ("" when completed)
+    tau_substep_limit_hits: int = 0  # guidance ticks whose τ sub-steps were cut to max_tau_substeps
 
 
 class MissionClient:
@@ -201,6 +206,7 @@ class MissionClient:
         self._ctl = [FwVelocityController(plan.lateral, plan.tecs) for _ in range(link.n)]
         self._fields: dict[tuple[int, ...], g.GuidingField] = {}
         self._reason = ""  # why the team was lost, when a step can tell better than "no vehicle left"
+        self.tau_substep_limit_hits = 0  # guidance ticks whose τ sub-steps were cut to max_tau_substeps
         self.stage = Stage.CONNECT
 
     # --------------------------------------------------------------- helpers
@@ -261,7 +267,7 @@ class MissionClient:
                 if ack.accepted:
                     pending.remove(i)
                 else:
-                    why = "no answer" if ack.timed_out else f"{ack.result.name} {ack.reason}".strip()
+                    why = "no answer" if ack.result is None else f"{ack.result.name} {ack.reason}".strip()
                     self._log(f"vehicle {i}: {name} attempt {attempt + 1}: {why}")
             if not pending:
                 return
@@ -285,7 +291,7 @@ class MissionClient:
     def result(self, completed: bool) -> MissionResult:
         reason = "" if completed else (self._reason or "no vehicle left")
         return MissionResult(self.stage, completed, tuple(self._members), tuple(self._dropped),
-                             tuple(self._ticks), tuple(self._events), reason)
+                             tuple(self._ticks), tuple(self._events), reason, self.tau_substep_limit_hits)
 
     def connect(self) -> None:
         self.stage = Stage.CONNECT
@@ -381,17 +387,18 @@ class MissionClient:
     def _project_tau(self) -> None:
         """τ ← the surface point nearest each vehicle (Gauss-Newton from the current τ): a decoupled
         field does not pull τ toward the robot, so a τ far behind the vehicle would turn it around."""
-        members = [i for i in self._members if self._tel(i) is not None]
+        found = {i: tel for i in self._members if (tel := self._tel(i)) is not None}
+        members = list(found)
         if not members:
             return
         surf = self.plan.guidance.surface
         off = np.asarray(self.plan.guidance.offset_enu, dtype=float)
-        x = np.stack([self._enu(self._tel(i).position_ned_m) for i in members]) - off  # type: ignore[union-attr]
+        x = np.stack([self._enu(tel.position_ned_m) for tel in found.values()]) - off
         idx = np.asarray(members)
         tau = self._tau[idx].copy()
         for _ in range(30):
-            f = np.asarray(surf.f(tau))  # type: ignore[attr-defined]
-            jac = np.asarray(surf.jacobian(tau))  # type: ignore[attr-defined]
+            f = np.asarray(surf.f(tau))
+            jac = np.asarray(surf.jacobian(tau))
             step = np.stack([np.linalg.lstsq(jac[k], x[k] - f[k], rcond=None)[0]
                              for k in range(len(members))])
             tau = tau + step
@@ -411,13 +418,13 @@ class MissionClient:
     def _tick(self, h: float, record: bool = True) -> None:
         """Integrate τ over the last ``h`` seconds, then send every member its new attitude target."""
         members = tuple(self._members)
-        tels = [self._tel(i) for i in members]
-        if any(t is None for t in tels):
+        tels = [t for t in (self._tel(i) for i in members) if t is not None]
+        if len(tels) != len(members):  # a member without telemetry yet
             return
         fld = self._field()
         off = np.asarray(self.plan.guidance.offset_enu, dtype=float)
-        x = np.stack([self._enu(t.position_ned_m) for t in tels]) - off  # type: ignore[union-attr]
-        vel = np.stack([self._enu(t.velocity_ned_m_s) for t in tels])  # type: ignore[union-attr]
+        x = np.stack([self._enu(t.position_ned_m) for t in tels]) - off
+        vel = np.stack([self._enu(t.velocity_ned_m_s) for t in tels])
         idx = np.asarray(members)
         tau = self._tau[idx]
         subs = 0
@@ -427,10 +434,9 @@ class MissionClient:
         terms = fld.terms(np.concatenate([x, tau], axis=1))
         v_cmd = terms.xi_dot[:, : fld.d]
         for row, (i, t) in enumerate(zip(members, tels, strict=True)):
-            assert t is not None
             roll, _, yaw = t.euler_rad
             out = self._ctl[i].step(max(h, 1e-3) if h > 0 else 1.0 / self.plan.guidance_hz,
-                                    tuple(v_cmd[row]),  # type: ignore[arg-type]
+                                    tuple(v_cmd[row]),
                                     heading=yaw, roll=roll, airspeed=t.airspeed_m_s, altitude=t.altitude_m,
                                     height_rate=-t.velocity_ned_m_s[2])
             self.link.set_attitude_target(i, out.q, out.thrust)
@@ -442,25 +448,50 @@ class MissionClient:
 
     def _integrate_tau(self, fld: g.GuidingField, x0: np.ndarray, vel: np.ndarray, tau: np.ndarray,
                        h: float) -> tuple[np.ndarray, int]:
-        """RK4 on sub-steps over ``[t - h, t]``, x moving from ``x0`` at ``vel`` (the measured motion)."""
-        d = fld.d
-        t0 = fld.terms(np.concatenate([x0, tau], axis=1))
-        lap = fld.graph.laplacian()
-        lam = 2.0 * float(np.max(np.diag(lap))) if lap.size else 0.0  # Gershgorin bound on λmax(L)
-        rate = float(np.max(fld.kc)) * float(np.max(t0.scale * t0.r)) * lam
-        n_sub = min(self.plan.max_tau_substeps, max(self.plan.min_tau_substeps, math.ceil(h * rate / 2.0)))
-        hs = h / n_sub
+        """RK4 on sub-steps over ``[t - h, t]``, x moving from ``x0`` at ``vel`` (the measured motion);
+        the sub-steps the consensus bound asks, within [min_tau_substeps, max_tau_substeps]. When the
+        bound asks more than the maximum, the tick is counted (``tau_substep_limit_hits``) and the first
+        one is logged as a warning: τ is then integrated with ``h' · rate > 2``, past the step RK4 was
+        sized for (and past its stability limit 2.78 when ``h' · rate`` > 2.78)."""
+        rate = tau_consensus_rate(fld, x0, tau)
+        asked = math.ceil(h * rate / 2.0)
+        n_sub = min(self.plan.max_tau_substeps, max(self.plan.min_tau_substeps, asked))
+        if asked > self.plan.max_tau_substeps:
+            self.tau_substep_limit_hits += 1
+            if self.tau_substep_limit_hits == 1:
+                self._log(f"warning: τ sub-step limit hit: the consensus bound asks {asked} sub-steps of "
+                          f"the {h:g}-s tick, max_tau_substeps = {self.plan.max_tau_substeps} "
+                          f"(h' · rate = {h * rate / n_sub:.3g} > 2); every such tick is counted in "
+                          f"tau_substep_limit_hits, this warning is not repeated")
+        return rk4_tau(fld, x0, vel, tau, h, n_sub), n_sub
 
-        def f(x: np.ndarray, tt: np.ndarray) -> np.ndarray:
-            return fld(np.concatenate([x, tt], axis=1))[:, d:]
 
-        for j in range(n_sub):
-            xa = x0 + (j * hs) * vel
-            xm, xb = xa + 0.5 * hs * vel, xa + hs * vel
-            k1 = f(xa, tau)
-            k2 = f(xm, tau + 0.5 * hs * k1)
-            k3 = f(xm, tau + 0.5 * hs * k2)
-            k4 = f(xb, tau + hs * k3)
-            tau = tau + (hs / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return tau, n_sub
+def tau_consensus_rate(fld: g.GuidingField, x0: np.ndarray, tau: np.ndarray) -> float:
+    """A bound (1/s) on the consensus' fastest rate at ``[x0, τ]``: ``k_c · max(scale · r) · 2 · max
+    in-degree`` (Gershgorin on the Laplacian). The client takes ``ceil(h · rate / 2)`` sub-steps of a
+    tick ``h``, so that ``h' · rate <= 2``."""
+    t0 = fld.terms(np.concatenate([x0, tau], axis=1))
+    lap = fld.graph.laplacian()
+    lam = 2.0 * float(np.max(np.diag(lap))) if lap.size else 0.0  # Gershgorin bound on λmax(L)
+    return float(np.max(fld.kc)) * float(np.max(t0.scale * t0.r)) * lam
+
+
+def rk4_tau(fld: g.GuidingField, x0: np.ndarray, vel: np.ndarray, tau: np.ndarray, h: float,
+            n_sub: int) -> np.ndarray:
+    """τ after ``h`` seconds of ``τ̇ = χ̂(x0 + s · vel, τ)[d:]``: classic RK4 on ``n_sub`` equal sub-steps."""
+    d = fld.d
+    hs = h / n_sub
+
+    def f(x: np.ndarray, tt: np.ndarray) -> np.ndarray:
+        return fld(np.concatenate([x, tt], axis=1))[:, d:]
+
+    for j in range(n_sub):
+        xa = x0 + (j * hs) * vel
+        xm, xb = xa + 0.5 * hs * vel, xa + hs * vel
+        k1 = f(xa, tau)
+        k2 = f(xm, tau + 0.5 * hs * k1)
+        k3 = f(xm, tau + 0.5 * hs * k2)
+        k4 = f(xb, tau + hs * k3)
+        tau = tau + (hs / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return tau
 

@@ -10,12 +10,13 @@ import time
 from pathlib import Path
 
 from .config import FieldKind, MissionConfig, load_mission
+from .errors import CommandLineError
 from .experiments import PAPER_TABLE_I, MethodRun, mission_path, run_fields, with_seed
 
 FORMATIONS = ("taes", "uniform")
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "ablation",
         help="the ablation of Sec. IV.A: Table I for GVF, DGVF, NGVF and DNGVF",
@@ -38,7 +39,7 @@ def run_ablation(args: argparse.Namespace) -> int:
     path = args.mission or mission_path(f"ablation-{args.formation}")
     cfg = with_seed(load_mission(path), args.seed)
     if args.jobs < 1:
-        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+        raise CommandLineError(f"--jobs must be >= 1, got {args.jobs}")
     if args.plots is not None:
         args.plots.mkdir(parents=True, exist_ok=True)
     print(f"{cfg.name}: {cfg.robots} robots, {cfg.duration:g} s at {1 / cfg.dt:g} Hz "

@@ -10,7 +10,7 @@ from pathlib import Path
 from .compare import check_outputs, format_table, load_run, write_json, write_plots
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "compare",
         help="compare flight runs: table of time-averaged errors, figures, JSON",

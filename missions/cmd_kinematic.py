@@ -11,7 +11,7 @@ from .config import FieldKind, MissionConfig, MissionConfigError, load_mission
 from .experiments import MethodRun, run_fields, with_seed
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "kinematic",
         help="run a kinematic mission file (missions/*.toml) and print its window averages",

@@ -25,6 +25,7 @@ from .cmd_run import (
     load_with_overrides,
 )
 from .config import FieldKind
+from .errors import CommandLineError
 from .flight_config import FlightMission
 from .logs import prepare_run_dir
 from .runner import Terminated, fly, sigterm_interrupts
@@ -32,7 +33,7 @@ from .runner import Terminated, fly, sigterm_interrupts
 FIELDS = (FieldKind.GVF, FieldKind.DNGVF)
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "paper",
         help="fly the paper's 8-VTOL mission under GVF and DNGVF and compare them",
@@ -86,7 +87,7 @@ def run_paper(args: argparse.Namespace) -> int:
     dirs = [out / f.value for f in FIELDS]
     jobs = args.jobs if args.jobs is not None else min(len(FIELDS), os.cpu_count() or 1)
     if jobs < 1:
-        raise ValueError(f"--jobs must be >= 1, got {jobs}")
+        raise CommandLineError(f"--jobs must be >= 1, got {jobs}")
     print(f"flying {missions[0].name}: {missions[0].vehicles} vehicles, {missions[0].duration_s:g} s of "
           f"formation, {' and '.join(f.value.upper() for f in FIELDS)} → {out}", file=sys.stderr)
     try:

@@ -15,6 +15,7 @@ from typing import Any
 
 from guidance.planning import PlanResult, plan_surface
 
+from .errors import CommandLineError
 from .plan_config import PlanConfig, load_plan
 
 PLANS_DIR = Path(__file__).resolve().parent / "plans"
@@ -41,7 +42,7 @@ def check_outputs(cfg: PlanConfig, plots: Path | None, json_path: Path | None) -
                                   f"overwritten — choose another --plots or remove them")
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "plan",
         help="plan k(τr), β(τr) of a PT-frame surface so that it clears the mission's obstacles",
@@ -73,7 +74,7 @@ def run_plan(args: argparse.Namespace) -> int:
     st = cfg.settings
     if args.max_iterations is not None:
         if args.max_iterations < 0:
-            raise ValueError(f"--max-iterations must be >= 0, got {args.max_iterations}")
+            raise CommandLineError(f"--max-iterations must be >= 0, got {args.max_iterations}")
         from dataclasses import replace
 
         st = replace(st, max_iterations=args.max_iterations)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import socket
 import sys
 import time
 from pathlib import Path
@@ -19,6 +20,7 @@ from typing import TextIO
 from .client import Stage
 from .cmd_sim import _wind
 from .config import FieldKind
+from .errors import CommandLineError
 from .flight_config import FlightMission, load_flight, resolve_mission
 from .logs import RunStatus, prepare_run_dir
 from .runner import (
@@ -79,7 +81,7 @@ def add_flight_options(p: argparse.ArgumentParser) -> None:
                    help="steady wind (air-mass velocity, NED, m/s), e.g. 3,0,0; in-process only")
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "run",
         help="fly a flight mission (take-off, transition, formation) and log it",
@@ -107,7 +109,7 @@ def load_with_overrides(args: argparse.Namespace, field: FieldKind | None = None
     m = load_flight(resolve_mission(args.mission))
     fld = field if field is not None else (FieldKind(args.field) if getattr(args, "field", None) else None)
     return m.with_overrides(field=fld, vehicles=args.vehicles, duration_s=args.duration, seed=args.seed,
-                            wind_ned_m_s=tuple(args.wind) if args.wind else None)  # type: ignore[arg-type]
+                            wind_ned_m_s=tuple(args.wind) if args.wind else None)
 
 
 def report(res: RunResult, stream: TextIO | None = None) -> None:
@@ -115,7 +117,7 @@ def report(res: RunResult, stream: TextIO | None = None) -> None:
     s, m = res.summary, res.summary["metrics"]
 
     def f(x: object, fmt: str) -> str:
-        return "—" if x is None else format(x, fmt)  # type: ignore[arg-type]
+        return "—" if x is None else format(x, fmt)
 
     w = m.get("window_s")
     win = f"{w[0]:.0f}–{w[1]:.0f} s of formation flight" if w else "not reached"
@@ -144,14 +146,20 @@ def interrupted(exc: KeyboardInterrupt, what: str) -> int:
 def run_run(args: argparse.Namespace) -> int:
     mission = load_with_overrides(args)  # a bad file is refused here, before anything flies
     if args.endpoint is not None:
-        endpoint_ports(parse_endpoint(args.endpoint)[1], mission.vehicles)  # PORT + i for every vehicle
+        host, port = parse_endpoint(args.endpoint)
+        endpoint_ports(port, mission.vehicles)  # PORT + i for every vehicle
+        try:
+            socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+        except socket.gaierror as exc:
+            raise CommandLineError(f"--endpoint {args.endpoint}: host {host!r} does not resolve "
+                                   f"({exc.strerror})") from exc
         if args.wind:
-            raise ValueError("--wind applies to in-process flights only (the endpoint owns its air)")
+            raise CommandLineError("--wind applies to in-process flights only (the endpoint owns its air)")
     if not (math.isfinite(args.time_scale) and args.time_scale > 0):
-        raise ValueError(f"--time-scale must be > 0, got {args.time_scale}")
+        raise CommandLineError(f"--time-scale must be > 0, got {args.time_scale}")
     if args.connect_timeout is not None and not (math.isfinite(args.connect_timeout)
                                                  and args.connect_timeout > 0):
-        raise ValueError(f"--connect-timeout must be > 0, got {args.connect_timeout}")
+        raise CommandLineError(f"--connect-timeout must be > 0, got {args.connect_timeout}")
     planned = plan_flight(mission)  # with obstacles: plan first, refuse an unclear plan (exit 1)
     if planned is not None and not args.quiet:
         r = planned.result

@@ -7,13 +7,15 @@ import math
 import signal
 import socket
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import fields
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from sim.endpoint import StreamRates
 from sim.server import ServerConfig, SimServer
 from sim.world import MAX_WIND_M_S, WorldConfig  # the bound on each --wind component is the world's
+
+from .errors import CommandLineError
 
 
 def _wind(text: str) -> tuple[float, float, float]:
@@ -24,7 +26,7 @@ def _wind(text: str) -> tuple[float, float, float]:
         raise argparse.ArgumentTypeError(bad) from None
     if len(parts) != 3 or not all(math.isfinite(x) and abs(x) <= MAX_WIND_M_S for x in parts):
         raise argparse.ArgumentTypeError(bad)
-    return parts  # type: ignore[return-value]
+    return parts
 
 
 def _int_in(lo: int, hi: int) -> Callable[[str], int]:
@@ -94,15 +96,15 @@ class _OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
-    def parse_known_args(self, args: Sequence[str] | None = None,  # type: ignore[override]
-                         namespace: argparse.Namespace | None = None) -> tuple[argparse.Namespace, list[str]]:
-        ns, extra = super().parse_known_args(args, namespace)
+    def parse_known_args(self, *args: Any, **kwargs: Any) -> tuple[Any, list[str]]:
+        # (args, namespace) passed on as given: the overloads of ArgumentParser.parse_known_args
+        ns, extra = super().parse_known_args(*args, **kwargs)
         if extra:
             self.error(f"unrecognized arguments: {' '.join(extra)}")
         return ns, extra
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sim", help="serve simulated VTOLs over MAVLink (PX4 SITL conventions)",
                        description="Serve N simulated VTOL quadplanes; vehicle i has system id i+1 and "
                                    "sends from BIND:(LOCAL_PORT+i) to REMOTE:(PORT+i), answering whoever "
@@ -139,11 +141,12 @@ def run(args: argparse.Namespace) -> int:
     n = args.vehicles
     for flag, base in (("--port", args.port), ("--local-port", args.local_port)):
         if base + n - 1 > 65535:
-            raise ValueError(f"{flag} {base} leaves no room for {n} vehicles (ports {base}..{base + n - 1})")
+            raise CommandLineError(f"{flag} {base} leaves no room for {n} vehicles "
+                                   f"(ports {base}..{base + n - 1})")
     lo, hi = sorted((args.port, args.local_port))
     if hi < lo + n:
-        raise ValueError(f"--port {args.port} and --local-port {args.local_port} overlap for {n} vehicles "
-                         f"(each needs {n} consecutive ports)")
+        raise CommandLineError(f"--port {args.port} and --local-port {args.local_port} overlap for "
+                               f"{n} vehicles (each needs {n} consecutive ports)")
     rates = StreamRates(**dict(args.rate))  # unnamed streams keep their defaults
     cfg = ServerConfig(world=WorldConfig(n_vehicles=args.vehicles, spacing_m=args.spacing, seed=args.seed,
                                          wind_ned_m_s=args.wind),

@@ -152,7 +152,7 @@ def table_rows(runs: Sequence[RunRecord]) -> list[dict[str, Any]]:
 
 
 def _cell(x: object, fmt: str) -> str:
-    return "—" if x is None else format(x, fmt)  # type: ignore[arg-type]
+    return "—" if x is None else format(x, fmt)
 
 
 def format_table(runs: Sequence[RunRecord]) -> str:
@@ -205,7 +205,7 @@ def _strip(mission: FlightMission, n_r: int = 600) -> tuple[np.ndarray, np.ndarr
     tr = np.linspace(lo, hi, n_r)
     f_lo, f_hi = s.domain_f
     q = 0.25 * (f_hi - f_lo)
-    ref = np.asarray(s.reference(tr))  # type: ignore[operator]
+    ref = np.asarray(s.reference(tr))
     e1 = s.f(np.stack([tr, np.full_like(tr, f_lo + q)], axis=1))
     e2 = s.f(np.stack([tr, np.full_like(tr, f_lo + 3 * q)], axis=1))
     return ref, e1, e2, s
@@ -222,11 +222,12 @@ def draw_obstacles_top(ax: Any, obstacles: Sequence[Obstacle]) -> list[Any]:
     """Footprints seen from above (box: its rectangle, cylinder: its disc, sphere: its largest
     circle, dashed), each named; returns the patches, one per obstacle, in order."""
     from matplotlib.patches import Circle as CirclePatch
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import Patch, Rectangle
 
-    patches = []
+    patches: list[Patch] = []
     for o in obstacles:
         c = _obstacle_color(o)
+        patch: Patch
         if isinstance(o, Box):
             patch = Rectangle(o.lo[:2], o.hi[0] - o.lo[0], o.hi[1] - o.lo[1], color=c, alpha=0.7)
         elif isinstance(o, VerticalCylinder):
@@ -235,7 +236,8 @@ def draw_obstacles_top(ax: Any, obstacles: Sequence[Obstacle]) -> list[Any]:
             patch = CirclePatch(o.center[:2], o.radius, facecolor="none", edgecolor=c, ls="--", lw=1.2)
         else:  # any other Obstacle: its bounding box
             lo, hi = o.bounds
-            patch = Rectangle(lo[:2], hi[0] - lo[0], hi[1] - lo[1], facecolor="none", edgecolor=c)
+            patch = Rectangle((float(lo[0]), float(lo[1])), hi[0] - lo[0], hi[1] - lo[1], facecolor="none",
+                              edgecolor=c)
         ax.add_patch(patch)
         lo, hi = o.bounds
         ax.annotate(o.name, (0.5 * (lo[0] + hi[0]), hi[1]), fontsize=7, ha="center", va="bottom",
@@ -363,8 +365,8 @@ def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
     # mean ‖e_s‖ (Fig. 20)
     fig, ax = plt.subplots(figsize=(8, 3.4))
     for k, run in enumerate(runs):
-        t, es, _ = run.mean_errors()
-        ax.plot(t, es, lw=1, color=_color(run, k), label=run.label)
+        t_form, es, _ = run.mean_errors()
+        ax.plot(t_form, es, lw=1, color=_color(run, k), label=run.label)
     if runs:
         window_span(ax, runs[0])
     ax.set_yscale("log")
@@ -380,9 +382,9 @@ def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
     # mean |e_c1|, |e_c2| (Fig. 21)
     fig, axes2 = plt.subplots(2, 1, figsize=(8, 5.6), sharex=True)
     for k, run in enumerate(runs):
-        t, _, ec = run.mean_errors()
+        t_form, _, ec = run.mean_errors()
         for j in range(2):
-            axes2[j].plot(t, np.maximum(ec[:, j], 1e-12), lw=1, color=_color(run, k), label=run.label)
+            axes2[j].plot(t_form, np.maximum(ec[:, j], 1e-12), lw=1, color=_color(run, k), label=run.label)
     for j, ax in enumerate(axes2):
         if runs:
             window_span(ax, runs[0])

@@ -25,7 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -87,7 +87,7 @@ class SurfaceSpec:
     def d(self) -> int:
         return 2 if self.kind is SurfaceKind.CIRCLE else 3
 
-    def build(self) -> object:
+    def build(self) -> g.Surface:
         p = dict(self.params)
         if self.kind is SurfaceKind.CIRCLE:
             return g.CirclePath(**p)
@@ -220,8 +220,18 @@ class _Table:
             raise self.error(name, f"expected true or false, got {_tname(val)} {val!r}")
         return val
 
+    @overload
+    def numbers(self, name: str, default: object = ..., *, length: Literal[2],
+                positive: bool = False) -> tuple[float, float]: ...
+    @overload
+    def numbers(self, name: str, default: object = ..., *, length: Literal[3],
+                positive: bool = False) -> tuple[float, float, float]: ...
+    @overload
+    def numbers(self, name: str, default: object = ..., *, length: int | None = None,
+                positive: bool = False) -> tuple[float, ...]: ...
     def numbers(self, name: str, default: object = ..., *, length: int | None = None,
                 positive: bool = False) -> tuple[float, ...]:
+        """A list of finite numbers (``length`` of them, checked: the overloads' tuples hold)."""
         val = self.raw(name, default)
         if isinstance(val, (int, float)) and not isinstance(val, bool) and length is not None:
             val = [val] * length  # a scalar stands for every entry

@@ -6,6 +6,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -47,7 +48,7 @@ def with_seed(cfg: MissionConfig, seed: int | None) -> MissionConfig:
     return replace(cfg, initial=replace(cfg.initial, seed=int(seed)))
 
 
-def build_phases(cfg: MissionConfig, kind: FieldKind, surface: object | None = None) -> list[Phase]:
+def build_phases(cfg: MissionConfig, kind: FieldKind, surface: g.Surface | None = None) -> list[Phase]:
     """One :class:`Phase` per ``[[phase]]`` of the mission, for the field ``kind``."""
     surf = cfg.surface.build() if surface is None else surface
     graph = cfg.build_graph()
@@ -63,7 +64,7 @@ def build_phases(cfg: MissionConfig, kind: FieldKind, surface: object | None = N
     return out
 
 
-def initial_state(cfg: MissionConfig, surface: object | None = None) -> np.ndarray:
+def initial_state(cfg: MissionConfig, surface: g.Surface | None = None) -> np.ndarray:
     """``ξ0`` (n, d + m) from the mission's ``[initial]`` table and its seed (deterministic)."""
     surf = cfg.surface.build() if surface is None else surface
     rng = np.random.default_rng(cfg.initial.seed)
@@ -78,17 +79,17 @@ def run_mission(
     cfg: MissionConfig,
     kind: FieldKind,
     *,
-    surface: object | None = None,
+    surface: g.Surface | None = None,
     progress: Callable[[float], None] | None = None,
     **overrides: object,
 ) -> MethodRun:
     """Run the mission under field ``kind``; ``overrides`` replace run() options (dt, substeps...)."""
     surf = cfg.surface.build() if surface is None else surface
-    opts: dict[str, object] = dict(dt=cfg.dt, scheme=cfg.scheme, integrator=cfg.integrator,
+    opts: dict[str, Any] = dict(dt=cfg.dt, scheme=cfg.scheme, integrator=cfg.integrator,
                                    substeps=cfg.substeps)
     opts.update(overrides)
     res = run(initial_state(cfg, surf), build_phases(cfg, kind, surf), cfg.duration,
-              progress=progress, **opts)  # type: ignore[arg-type]
+              progress=progress, **opts)
     return MethodRun(kind, res, res.averages(*cfg.window))
 
 
@@ -127,7 +128,7 @@ def run_all(
 
 
 def _worker(cfg: MissionConfig, kind: FieldKind, show_progress: bool,
-            overrides: dict[str, object]) -> MethodRun:
+            overrides: dict[str, Any]) -> MethodRun:
     prog = stderr_progress(kind.value, newline=True) if show_progress else None
     return run_mission(cfg, kind, progress=prog, **overrides)
 

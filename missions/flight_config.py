@@ -37,14 +37,14 @@ from typing import Any
 import numpy as np
 
 import guidance as g
-from guidance.curves import Circle, HermiteCurve, fitted_circle
+from guidance.curves import Circle, Curve, HermiteCurve, fitted_circle
 from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from guidance.planning import PlanResult, plan_surface, surface_clearance
 from guidance.ptframe import APPENDIX_B_POINTS, PTFrameSurface
 from sim.world import MAX_WIND_M_S
 
 from .config import FieldKind, GraphKind, MissionConfigError, _Table
-from .plan_config import PlanConfig, PlanConfigError, parse_plan
+from .plan_config import PlanConfig, PlanConfigError, parse_plan, point3
 
 __all__ = [
     "MISSIONS_DIR",
@@ -179,10 +179,10 @@ class FlightMission:
         the PT frame's (T, N1) plane (f3 = 0), scale 1, rotation 0."""
         ref = HermiteCurve.fit(np.asarray(self.reference, dtype=float), closed=self.closed)
         if self.formation_curve is FormationCurve.CIRCLE:
-            form: object = Circle(self.formation_radius)
+            form: Curve = Circle(self.formation_radius)
         else:
             form = fitted_circle(self.formation_radius, self.formation_samples)
-        return PTFrameSurface(ref, form, scale=1.0, rotation=0.0, theta0=0.0)  # type: ignore[arg-type]
+        return PTFrameSurface(ref, form, scale=1.0, rotation=0.0, theta0=0.0)
 
     def planned(self) -> PlannedFlight | None:
         """The planned strip (computed once per mission and cached), None without [planning]."""
@@ -249,7 +249,7 @@ class FlightMission:
             if len(w) != 3 or not all(math.isfinite(x) and abs(x) <= MAX_WIND_M_S for x in w):
                 raise FlightConfigError(self.path, "--wind", f"expected 3 finite numbers of at most "
                                         f"{MAX_WIND_M_S:g} m/s each, got {wind_ned_m_s!r}")
-            m = replace(m, wind_ned_m_s=w)  # type: ignore[arg-type]
+            m = replace(m, wind_ned_m_s=w)
         return m
 
     def to_dict(self) -> dict[str, Any]:
@@ -287,8 +287,8 @@ def _plan_flight(plan: PlanConfig, curve: FormationCurve, radius: float, samples
     st = plan.settings
     ref = plan.build_reference()
     res = plan_surface(ref, plan.build_formation(), plan.obstacles, st)
-    form: object = Circle(radius) if curve is FormationCurve.CIRCLE else fitted_circle(radius, samples)
-    surface = PTFrameSurface(ref, form, scale=res.scale, rotation=res.rotation,  # type: ignore[arg-type]
+    form: Curve = Circle(radius) if curve is FormationCurve.CIRCLE else fitted_circle(radius, samples)
+    surface = PTFrameSurface(ref, form, scale=res.scale, rotation=res.rotation,
                              theta0=st.theta0, k_min=st.k_min)
     flown = math.inf
     if plan.obstacles:
@@ -327,7 +327,7 @@ def _parse_planning(data: dict[str, Any], p: Path, reference: tuple[tuple[float,
     the strip of [surface] (same points, closure and radius), else the plan would not be what flies."""
     if "planning" not in data and "obstacle" not in data:
         return None
-    sub = {k: data[k] for k in ("mission", "planning", "obstacle") if k in data}
+    sub: dict[str, Any] = {k: data[k] for k in ("mission", "planning", "obstacle") if k in data}
     try:
         plan = parse_plan(sub, p)
     except PlanConfigError as exc:  # one error type for flight files, same file/key/reason
@@ -403,7 +403,7 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
     st = top.sub("surface", {})
     ref_raw = st.raw("reference", "appendix-b")
     if ref_raw == "appendix-b":
-        reference = tuple(tuple(float(x) for x in row) for row in APPENDIX_B_POINTS)
+        reference = tuple(point3(row) for row in APPENDIX_B_POINTS)
         ref_name = "appendix-b"
     else:
         def numeric(row: object) -> bool:
@@ -420,7 +420,7 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
         if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] < 2 or not np.all(np.isfinite(arr)):
             raise st.error("reference", f"expected a list of at least two finite [x, y, z] points, "
                            f"got shape {arr.shape}")
-        reference = tuple(tuple(float(x) for x in row) for row in arr)
+        reference = tuple(point3(row) for row in arr)
         ref_name = "points"
     closed = st.boolean("closed", False)
     formation_curve = st.enum("formation", FormationCurve, FormationCurve.CIRCLE_FIT)
@@ -500,17 +500,17 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
     lg.done()
     top.seen.update(("planning", "obstacle"))  # read by _parse_planning below
     top.done()
-    plan = _parse_planning(data, p, reference, closed, radius)  # type: ignore[arg-type]
+    plan = _parse_planning(data, p, reference, closed, radius)
 
     mission = FlightMission(
-        path=p, name=name, description=description, reference=reference,  # type: ignore[arg-type]
+        path=p, name=name, description=description, reference=reference,
         reference_name=ref_name, closed=closed, formation_curve=formation_curve,
         formation_radius=radius, formation_samples=samples, vehicles=vehicles, graph=graph,
         columns=columns, spacing_m=spacing, heading_deg=heading, spread=spread, d1=d1, d2=d2,
-        field=field, rate_hz=rate, k=k, kc=kc, v=v, vc=vc, singular_threshold=eps,  # type: ignore[arg-type]
-        tau0=tau0, min_substeps=min_sub, max_substeps=max_sub, altitude_m=altitude,  # type: ignore[arg-type]
+        field=field, rate_hz=rate, k=k, kc=kc, v=v, vc=vc, singular_threshold=eps,
+        tau0=tau0, min_substeps=min_sub, max_substeps=max_sub, altitude_m=altitude,
         duration_s=duration, end=end, project_tau=project_tau, settle_s=settle, window_end_s=wend,
-        seed=seed, wind_ned_m_s=wind, turbulence=turb, turbulence_wind_m_s=turb_wind,  # type: ignore[arg-type]
+        seed=seed, wind_ned_m_s=wind, turbulence=turb, turbulence_wind_m_s=turb_wind,
         turbulence_severity=turb_sev, log_rate_hz=log_rate, plan=plan,
     )
     try:

@@ -24,13 +24,14 @@ import select
 import socket
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import LocalTangentPlane, VtolState
 from sim.endpoint import Px4Mode, sim_mode_of
-from sim.vehicle import LandedState, Mode, Result
+from sim.vehicle import CommandAck, LandedState, Mode, Result
 from sim.world import World
 
 __all__ = [
@@ -185,9 +186,10 @@ class Link(ABC):
         if len(q) != 4 or not all(math.isfinite(x) for x in q) or not math.isfinite(thrust):
             raise LinkError(f"attitude target must be 4 finite quaternion values and a finite thrust, "
                             f"got {q_wxyz!r}, {thrust!r}")
-        self._sp[i] = (q, float(thrust))  # type: ignore[assignment]
-        self._send_attitude(i, q, float(thrust))  # type: ignore[arg-type]
-        self._sp_next[i] = self.time_s + self._stream_dt
+        self._sp[i] = (q, float(thrust))
+        now = self.time_s  # one reading: the next one is due a period after this send
+        self._send_attitude(i, q, float(thrust))
+        self._sp_next[i] = now + self._stream_dt
 
     def stop_stream(self, i: int) -> None:
         """Stop re-sending vehicle ``i``'s setpoint (PX4's offboard-loss failsafe follows)."""
@@ -267,10 +269,10 @@ class InProcessLink(Link):
     def telemetry(self, i: int) -> Telemetry | None:
         return self._tel[self._check(i)]
 
-    def _ack(self, i: int, name: str, fn: object) -> LinkAck:
+    def _ack(self, i: int, name: str, fn: Callable[[], CommandAck]) -> LinkAck:
         if i in self._cut:
             return LinkAck(name, None, "link cut")
-        ack = fn()  # type: ignore[operator]
+        ack = fn()
         return LinkAck(name, ack.result, ack.reason)
 
     def arm(self, i: int) -> LinkAck:
@@ -409,7 +411,7 @@ class MavlinkLink(Link):
             raise LinkError(f"dt must be a finite number >= 0, got {dt!r}")
         self._pump_until(time.monotonic() + dt / self._scale)
 
-    def _pump_until(self, wall_end: float, done: object = None) -> None:
+    def _pump_until(self, wall_end: float, done: Callable[[], bool] | None = None) -> None:
         fds = list(self._by_fd)
         while True:
             now = time.monotonic()
@@ -421,11 +423,16 @@ class MavlinkLink(Link):
                     self._send(i, self._peers[i].mav.heartbeat_encode(
                         mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                         mavlink.MAV_STATE_ACTIVE))
-            if done is not None and done():  # type: ignore[operator]
+            if done is not None and done():
                 return
             if now >= wall_end:
                 return
-            wait = min(wall_end - now, self._stream_dt / self._scale)
+            # wake by the next setpoint or heartbeat due, not a whole period after this pass: waiting a
+            # period from each pass would add every wake-up's latency to the stream's period (a loaded
+            # machine then streams at 17 Hz instead of 20)
+            due = min([self._hb_next, *(nx for nx, sp in zip(self._sp_next, self._sp, strict=True)
+                                        if sp is not None)])
+            wait = min(wall_end - now, self._stream_dt / self._scale, (due - t) / self._scale)
             ready, _, _ = select.select(fds, [], [], max(0.0, wait))
             for fd in ready:
                 self._read(self._by_fd[fd])

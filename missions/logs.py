@@ -7,8 +7,16 @@
   NAMED_VALUE_FLOAT ``es``, ``ec1``, ``ec2``, ``tau1``, ``tau2``. System id = vehicle + 1.
 * ``log.csv``: one row per vehicle per sample (:data:`CSV_COLUMNS`).
 * ``events.log``: the mission sequence's events.
-* ``summary.json``: written when the run starts (``complete: false``), every ~10 s of flight, and at
-  the end; an interrupted run leaves it with ``complete: false`` and ``status`` saying why.
+* ``summary.json``: written when the run starts (``complete: false``), at every change of flight stage,
+  when the formation phase starts, every ~10 s of flight, and at the end; an interrupted run leaves
+  it with ``complete: false`` and ``status`` saying why.
+
+Crash safety, SIGKILL included: ``log.csv``, ``events.log`` and the tlogs are written straight to the
+OS (no user-space buffer) with one ``write`` per log sample (per event for ``events.log``) holding
+whole rows, lines and frames only, so a process killed at any moment leaves whole rows, lines and
+frames; ``summary.json`` is written to ``summary.json.tmp``, fsynced and renamed over the previous
+one (:func:`os.replace`), so it is always a whole JSON document — a killed run's says
+``complete: false``, ``status: running``.
 
 An existing non-empty directory is refused (:class:`RunDirExistsError`), never overwritten.
 """
@@ -16,6 +24,7 @@ An existing non-empty directory is refused (:class:`RunDirExistsError`), never o
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -28,7 +37,7 @@ from dataclasses import dataclass
 from enum import Enum
 from importlib import metadata
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -64,7 +73,7 @@ CSV_COLUMNS: tuple[str, ...] = (
 SUMMARY_KEYS: tuple[str, ...] = (
     "mission", "mission_file", "field", "seed", "vehicles", "link", "status", "complete", "error",
     "packages", "sim_time_s", "wall_time_s", "real_time_factor", "formation_start_s",
-    "formation_time_s", "metrics", "dropped", "files", "mission_config",
+    "formation_time_s", "metrics", "dropped", "tau_substep_limit_hits", "files", "mission_config",
 )
 _SUMMARY_EVERY_S = 10.0  # link time between summary rewrites
 
@@ -120,28 +129,66 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+# -- files written in whole pieces ----------------------------------------------------------------
+
+
+class _WholeWrites:
+    """A new file written with one ``os.write`` per :meth:`write` and no user-space buffer: what a
+    killed process leaves on disk is exactly the pieces whose ``write`` returned (the kernel's page
+    cache survives the process), so pieces that are whole rows, lines or frames stay whole."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._fd: int | None = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+
+    @property
+    def closed(self) -> bool:
+        return self._fd is None
+
+    def write(self, data: bytes) -> None:
+        if self._fd is None:
+            raise LogError(f"{self.path.name}: written after close")
+        view = memoryview(data)
+        while view:  # a regular file takes it in one call; a short write (disk full …) goes on
+            view = view[os.write(self._fd, view):]
+
+    def close(self) -> None:
+        if self._fd is not None:
+            fd, self._fd = self._fd, None
+            os.close(fd)
+
+
 # -- tlog ----------------------------------------------------------------------------------------
 
 
 class TlogWriter:
-    """One vehicle's ``.tlog``: MAVLink 2 frames from system ``sysid``, component 1 (autopilot)."""
+    """One vehicle's ``.tlog``: MAVLink 2 frames from system ``sysid``, component 1 (autopilot).
+
+    :meth:`write` queues a whole record (timestamp + frame); :meth:`flush` (and :meth:`close`) hands
+    the queued records to the OS in one write, so the file only ever holds whole records."""
 
     def __init__(self, path: Path, sysid: int, epoch_s: float) -> None:
         self.path = path
-        self._fh = path.open("wb")
+        self._fh = _WholeWrites(path)
+        self._pending: list[bytes] = []
         self._mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=1)
         self._epoch_us = epoch_s * 1e6
 
     def write(self, time_s: float, msg: mavlink.MAVLink_message) -> None:
+        if self._fh.closed:
+            raise LogError(f"{self.path.name}: written after close")
         buf = msg.pack(self._mav)
         self._mav.seq = (self._mav.seq + 1) % 256  # pack() does not advance the sequence
-        self._fh.write(struct.pack(">Q", int(self._epoch_us + time_s * 1e6)) + buf)
+        self._pending.append(struct.pack(">Q", int(self._epoch_us + time_s * 1e6)) + buf)
 
     def flush(self) -> None:
-        self._fh.flush()
+        if self._pending:
+            data, self._pending = b"".join(self._pending), []
+            self._fh.write(data)
 
     def close(self) -> None:
         if not self._fh.closed:
+            self.flush()
             self._fh.close()
 
     @property
@@ -198,7 +245,7 @@ class Metrics:
     min_obstacle: tuple[float, int, str, float] | None = None  # distance, vehicle, obstacle, time
 
     def to_dict(self, window_asked: tuple[float, float]) -> dict[str, Any]:
-        out = {
+        out: dict[str, Any] = {
             "avg_es": self.avg_es, "avg_ec1": self.avg_ec1, "avg_ec2": self.avg_ec2,
             "window_s": list(self.window_s) if self.window_s is not None else None,
             "window_asked_s": list(window_asked),
@@ -260,7 +307,7 @@ class _MetricsAccumulator:
         idx = [i for i, t in enumerate(tels) if t is not None]
         if len(idx) < 2:
             return
-        p = np.array([tels[i].position_ned_m for i in idx])  # type: ignore[union-attr]
+        p = np.array([t.position_ned_m for t in tels if t is not None])  # in the order of idx
         d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
         d[np.diag_indices(len(idx))] = np.inf
         k = int(np.argmin(d))
@@ -326,6 +373,9 @@ def _f(x: float | None, fmt: str = ".4f") -> str:
     return "" if x is None or not math.isfinite(x) else format(x, fmt)
 
 
+_TICK_FIELDS = len(CSV_COLUMNS) - CSV_COLUMNS.index("vx_cmd_m_s")  # empty in a row without a tick
+
+
 class FlightLog:
     """Every file of one run in ``out_dir`` (which :func:`prepare_run_dir` must accept)."""
 
@@ -340,10 +390,13 @@ class FlightLog:
         self._wall0 = time.perf_counter()
         epoch = time.time()
         self._tlogs = [TlogWriter(self.dir / f"vehicle{i}.tlog", i + 1, epoch) for i in range(n)]
-        self._csv_fh: TextIO = (self.dir / "log.csv").open("w", newline="", encoding="utf-8")
-        self._csv = csv.writer(self._csv_fh)
+        self._csv_fh = _WholeWrites(self.dir / "log.csv")
+        self._csv_rows = io.StringIO()  # a sample's rows, written to log.csv in one piece
+        self._csv = csv.writer(self._csv_rows)
         self._csv.writerow(CSV_COLUMNS)
-        self._events: TextIO = (self.dir / "events.log").open("w", encoding="utf-8")
+        self._flush_rows()
+        self._events = _WholeWrites(self.dir / "events.log")
+        self._stage: str | None = None
         self._acc = _MetricsAccumulator(n, obstacles)
         self._hb_next = [0.0] * n
         self._sim_time = 0.0
@@ -353,12 +406,19 @@ class FlightLog:
         self._closed = False
         self.status = RunStatus.RUNNING
         self.error = ""
+        self.tau_substep_limit_hits = 0  # set by the runner: guidance ticks cut to max_tau_substeps
         self.write_summary()
 
     # ------------------------------------------------------------------ records
     def event(self, text: str) -> None:
-        self._events.write(text + "\n")
-        self._events.flush()
+        self._events.write((text + "\n").encode("utf-8"))  # whole lines, one write each
+
+    def _flush_rows(self) -> None:
+        data = self._csv_rows.getvalue()
+        self._csv_rows.seek(0)
+        self._csv_rows.truncate()
+        if data:
+            self._csv_fh.write(data.encode("utf-8"))
 
     def dropped(self, vehicle: int, time_s: float) -> None:
         self._dropped.append((vehicle, time_s))
@@ -375,12 +435,14 @@ class FlightLog:
             raise LogError(f"expected {self.n} telemetry and setpoint entries")
         self._sim_time = time_s
         t_form: float | None = None
+        checkpoint = time_s >= self._next_summary or stage != self._stage
         if ticks is not None:
             t_form = time_s if t_formation is None else t_formation
             if self._formation_start is None:
                 self._formation_start = time_s - t_form
-            present = [tels[i] for i in ticks if tels[i] is not None]
-            self._acc.tick(t_form, list(ticks.values()), present)  # type: ignore[arg-type]
+                checkpoint = True
+            present = [t for t in (tels[i] for i in ticks) if t is not None]
+            self._acc.tick(t_form, list(ticks.values()), present)
         self._acc.distances(time_s, tels, ticks is not None)
         self._acc.obstacle_distances(time_s, tels)
         for i, (tel, sp) in enumerate(zip(tels, setpoints, strict=True)):
@@ -389,10 +451,11 @@ class FlightLog:
             tk = ticks.get(i) if ticks is not None else None
             self._row(time_s, t_form, i, stage, tel, sp, tk)
             self._tlog(i, time_s, tel, sp, tk)
-        self._csv_fh.flush()
+        self._flush_rows()
         for w in self._tlogs:
             w.flush()
-        if time_s >= self._next_summary:
+        if checkpoint:  # every ~10 s, at each new stage and when the formation phase starts
+            self._stage = stage
             self._next_summary = time_s + _SUMMARY_EVERY_S
             self.write_summary()
 
@@ -416,7 +479,9 @@ class FlightLog:
             row += [_f(x, ".6f") for x in tk.tau] + [_f(x) for x in tk.e_s] + [_f(es)]
             row += [_f(x, ".9g") for x in tk.e_c]  # e_c decays to 1e-12: significant digits
         else:
-            row += [""] * 13
+            row += [""] * _TICK_FIELDS
+        if len(row) != len(CSV_COLUMNS):
+            raise AssertionError(f"log.csv row of {len(row)} fields for {len(CSV_COLUMNS)} columns")
         self._csv.writerow(row)
 
     def _tlog(self, i: int, t: float, tel: Telemetry, sp: Setpoint | None, tk: TickSample | None) -> None:
@@ -479,15 +544,27 @@ class FlightLog:
             "formation_time_s": (self._sim_time - fs) if fs is not None else 0.0,
             "metrics": self.metrics().to_dict(self._window),
             "dropped": [list(d) for d in self._dropped],
+            "tau_substep_limit_hits": self.tau_substep_limit_hits,
             "files": sorted(["log.csv", "events.log", "summary.json",
                              *(w.path.name for w in self._tlogs)]),
         })
         return {k: out.get(k) for k in SUMMARY_KEYS} | {k: v for k, v in out.items() if k not in SUMMARY_KEYS}
 
     def write_summary(self) -> None:
+        """Write ``summary.json`` durably: a temporary file, fsynced, renamed over the old one (never a
+        half-written summary, even if the process is killed), and the directory fsynced."""
+        data = (json.dumps(self.summary(), indent=2, allow_nan=False) + "\n").encode("utf-8")
         tmp = self.dir / "summary.json.tmp"
-        tmp.write_text(json.dumps(self.summary(), indent=2, allow_nan=False) + "\n", encoding="utf-8")
-        os.replace(tmp, self.dir / "summary.json")  # never a half-written summary
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, self.dir / "summary.json")
+        _fsync_dir(self.dir)
 
     def close(self, status: RunStatus, error: str = "") -> dict[str, Any]:
         """Final summary (``complete`` only for :attr:`RunStatus.COMPLETE`) and close every file."""
@@ -496,6 +573,7 @@ class FlightLog:
         self.status, self.error = status, error
         for w in self._tlogs:
             w.close()
+        self._flush_rows()  # rows of a sample an exception cut short
         self._csv_fh.close()
         self._events.close()
         self._closed = True
@@ -512,6 +590,20 @@ class FlightLog:
             self.close(RunStatus.INTERRUPTED, "interrupted (Ctrl-C)")
         else:
             self.close(RunStatus.FAILED, f"{exc_type.__name__}: {exc}")
+
+
+def _fsync_dir(path: Path) -> None:
+    """Make a rename in ``path`` durable (where directories can be opened: not on Windows)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass  # some file systems refuse fsync on a directory; the rename itself is still atomic
+    finally:
+        os.close(fd)
 
 
 def _clip16(x: float) -> int:

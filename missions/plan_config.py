@@ -20,14 +20,15 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 from guidance.curves import Circle, HermiteCurve
 from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from guidance.planning import PlanSettings
-from guidance.ptframe import appendix_b_surface
+from guidance.ptframe import APPENDIX_B_POINTS
 
 from .config import MissionConfigError
 
@@ -77,6 +78,12 @@ _OBSTACLE_KEYS = {
     "cylinder": ("kind", "name", "center", "radius", "z_max", "z_min"),
     "box": ("kind", "name", "lo", "hi"),
 }
+
+
+def point3(row: Iterable[float]) -> tuple[float, float, float]:
+    """One ``[x, y, z]`` point (a row of 3 numbers, already checked) as three floats."""
+    x, y, z = (float(c) for c in row)
+    return x, y, z
 
 
 def _tname(val: object) -> str:
@@ -145,7 +152,12 @@ class _Reader:
             raise self.error(name, f"expected true or false, got {_tname(val)} {val!r}")
         return val
 
+    @overload
+    def vector(self, name: str, length: Literal[2]) -> tuple[float, float]: ...
+    @overload
+    def vector(self, name: str, length: Literal[3]) -> tuple[float, float, float]: ...
     def vector(self, name: str, length: int) -> tuple[float, ...]:
+        """``length`` finite numbers (the length is checked: the overloads' tuples hold)."""
         if name not in self.data:
             raise self.error(name, "missing required key")
         val = self.data[name]
@@ -190,7 +202,7 @@ def parse_plan(data: dict[str, Any], path: Path | str = "<mission>") -> PlanConf
     if ref == "appendix-b":
         if closed:
             raise pl.error("closed", "the Appendix B reference is open; closed needs a point list")
-        points = tuple(tuple(float(x) for x in row) for row in appendix_b_surface().reference.points)
+        points = tuple(point3(row) for row in APPENDIX_B_POINTS)  # the points appendix_b_surface fits
     elif isinstance(ref, list):
         rows = []
         for i, row in enumerate(ref):
@@ -198,7 +210,7 @@ def parse_plan(data: dict[str, Any], path: Path | str = "<mission>") -> PlanConf
                 isinstance(x, _NUM) and not isinstance(x, bool) and math.isfinite(x) for x in row
             ):
                 raise pl.error(f"reference[{i}]", f"expected [x, y, z] (3 finite numbers), got {row!r}")
-            rows.append(tuple(float(x) for x in row))
+            rows.append(point3(row))
         if len(rows) < (3 if closed else 2):
             raise pl.error("reference", f"needs at least {3 if closed else 2} points, got {len(rows)}")
         points = tuple(rows)
@@ -218,8 +230,9 @@ def parse_plan(data: dict[str, Any], path: Path | str = "<mission>") -> PlanConf
         raise pl.error("k_max", f"must be >= k_min + k_slack = {nums['k_min'] + nums['k_slack']:g}, "
                        f"got {nums['k_max']:g}")
     beta_max = math.radians(nums.pop("beta_max_deg"))
+    given: dict[str, Any] = {**nums, **ints}  # PlanSettings' float and int fields by name
     try:
-        settings = PlanSettings(beta_max=beta_max, theta0=theta0, **nums, **ints)
+        settings = PlanSettings(beta_max=beta_max, theta0=theta0, **given)
     except ValueError as exc:  # cross-field rules the checks above did not cover
         raise pl.error("(settings)", str(exc)) from None
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -18,6 +19,9 @@ from guidance.planning import PlanResult, surface_clearance
 from guidance.ptframe import PTFrameSurface
 
 from .plan_config import PlanConfig
+
+if TYPE_CHECKING:
+    from mpl_toolkits.mplot3d import Axes3D
 
 _OBST = {"box": "tab:brown", "cylinder": "tab:red", "sphere": "tab:purple"}
 
@@ -122,7 +126,7 @@ def top_view(path: Path, cfg: PlanConfig, res: PlanResult, base: PTFrameSurface)
     return path
 
 
-def _draw_obstacles_3d(ax: plt.Axes, obstacles: tuple[Obstacle, ...], box: tuple | None) -> None:
+def _draw_obstacles_3d(ax: Axes3D, obstacles: tuple[Obstacle, ...], box: tuple | None) -> None:
     for o in obstacles:
         lo, hi = o.bounds
         if box is not None and (np.any(hi < box[0]) or np.any(lo > box[1])):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -12,20 +13,27 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from guidance import Surface
+
 from .config import FieldKind
 from .experiments import MethodRun
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from mpl_toolkits.mplot3d import Axes3D
 
 _COLORS = {FieldKind.GVF: "tab:red", FieldKind.DGVF: "tab:orange", FieldKind.NGVF: "tab:blue",
            FieldKind.DNGVF: "tab:green"}
 
 
-def _save(fig: object, path: Path, ax: object = None, title: str = "") -> Path:
+def _save(fig: Figure, path: Path, ax: Axes | None = None, title: str = "") -> Path:
     """Title (if any), tight layout, write the PNG and free the figure."""
     if title and ax is not None:
-        ax.set_title(title)  # type: ignore[attr-defined]
-    fig.tight_layout()  # type: ignore[attr-defined]
-    fig.savefig(path, dpi=110)  # type: ignore[attr-defined]
-    plt.close(fig)  # type: ignore[arg-type]
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
     return path
 
 
@@ -77,16 +85,16 @@ def interaction_ratio(runs: Mapping[FieldKind, MethodRun], path: Path, title: st
     return _save(fig, path, ax, title)
 
 
-def _surface_mesh(surface: object, tau_box: tuple[tuple[float, float], tuple[float, float]],
+def _surface_mesh(surface: Surface, tau_box: tuple[tuple[float, float], tuple[float, float]],
                   count: int = 40) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     t1 = np.linspace(*tau_box[0], count)
     t2 = np.linspace(*tau_box[1], count)
     g1, g2 = np.meshgrid(t1, t2)
-    pts = np.asarray(surface.f(np.column_stack([g1.ravel(), g2.ravel()])))  # type: ignore[attr-defined]
-    return tuple(pts[:, k].reshape(g1.shape) for k in range(3))  # type: ignore[return-value]
+    pts = np.asarray(surface.f(np.column_stack([g1.ravel(), g2.ravel()])))
+    return pts[:, 0].reshape(g1.shape), pts[:, 1].reshape(g1.shape), pts[:, 2].reshape(g1.shape)
 
 
-def trajectories(run: MethodRun, surface: object, path: Path, title: str = "",
+def trajectories(run: MethodRun, surface: Surface, path: Path, title: str = "",
                  tau_box: tuple[tuple[float, float], tuple[float, float]] | None = None) -> Path:
     """Robot paths (physical coordinates) over the manifold (Figs. 3, 9; 2-D for a path)."""
     res = run.result
@@ -95,7 +103,7 @@ def trajectories(run: MethodRun, surface: object, path: Path, title: str = "",
     if d == 2:
         fig, ax = plt.subplots(figsize=(5, 5))
         a = np.linspace(0, 2 * np.pi, 200)[:, None]
-        ref = np.asarray(surface.f(a / max(getattr(surface, "rate", 1.0), 1e-9)))  # type: ignore[attr-defined]
+        ref = np.asarray(surface.f(a / max(getattr(surface, "rate", 1.0), 1e-9)))
         ax.plot(ref[:, 0], ref[:, 1], "k-", lw=0.6)
         for i in range(x.shape[1]):
             ax.plot(x[:, i, 0], x[:, i, 1], lw=1, label=f"robot {i}")
@@ -118,7 +126,7 @@ def trajectories(run: MethodRun, surface: object, path: Path, title: str = "",
     return _save(fig, path, ax, title)
 
 
-def reading_view(surface: object, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def reading_view(surface: Surface, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eye direction and screen-up vector for viewing the team at virtual coordinates ``tau``
     (n, 2) so that its (τ1, τ2) layout reads as designed, not mirrored.
 
@@ -127,7 +135,7 @@ def reading_view(surface: object, tau: np.ndarray) -> tuple[np.ndarray, np.ndarr
     mean τ, so the eye must sit on the side of ``right × up = ∂F/∂τ2 × ∂F/∂τ1``; viewed from the
     other side the letters appear mirrored.
     """
-    jac = np.asarray(surface.jacobian(tau.mean(axis=0)[None, :]))[0]  # type: ignore[attr-defined]
+    jac = np.asarray(surface.jacobian(tau.mean(axis=0)[None, :]))[0]
     right, up = -jac[:, 0], jac[:, 1]
     eye = np.cross(right, up)
     eye /= np.linalg.norm(eye)
@@ -135,15 +143,15 @@ def reading_view(surface: object, tau: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return eye, up / np.linalg.norm(up)
 
 
-def _screen(ax: object, pts: np.ndarray) -> np.ndarray:
+def _screen(ax: Axes3D, pts: np.ndarray) -> np.ndarray:
     """Screen coordinates (n, 2) of the 3-D points ``pts`` (n, 3) in ``ax``'s current view."""
     from mpl_toolkits.mplot3d import proj3d
 
-    sx, sy, _ = proj3d.proj_transform(pts[:, 0], pts[:, 1], pts[:, 2], ax.get_proj())  # type: ignore[attr-defined]
+    sx, sy, _ = proj3d.proj_transform(pts[:, 0], pts[:, 1], pts[:, 2], ax.get_proj())
     return np.column_stack([sx, sy])
 
 
-def draw_formation(ax: object, surface: object, tau: np.ndarray, x: np.ndarray, color: str,
+def draw_formation(ax: Axes3D, surface: Surface, tau: np.ndarray, x: np.ndarray, color: str,
                    pad: float = 20.0) -> None:
     """Draw robots at ``x`` (n, 3) with the surface patch around their ``tau`` (n, 2) on the 3-D
     axes ``ax``: equal scales on the three axes, seen from the side where the formation reads
@@ -152,15 +160,15 @@ def draw_formation(ax: object, surface: object, tau: np.ndarray, x: np.ndarray, 
     box = ((float(tau[:, 0].min() - margin[0]), float(tau[:, 0].max() + margin[0])),
            (float(tau[:, 1].min() - margin[1]), float(tau[:, 1].max() + margin[1])))
     xs, ys, zs = _surface_mesh(surface, box, 25)
-    ax.plot_wireframe(xs, ys, zs, color="0.8", lw=0.3)  # type: ignore[attr-defined]
-    ax.scatter(x[:, 0], x[:, 1], x[:, 2], s=8, color=color)  # type: ignore[attr-defined]
+    ax.plot_wireframe(xs, ys, zs, color="0.8", lw=0.3)
+    ax.scatter(x[:, 0], x[:, 1], x[:, 2], s=8, color=color)
     # equal scales: a cube around the robots (the patch may leave it)
     centre = 0.5 * (x.min(axis=0) + x.max(axis=0))
     half = 0.55 * float(np.max(np.ptp(x, axis=0))) + 1e-9
-    ax.set_xlim(centre[0] - half, centre[0] + half)  # type: ignore[attr-defined]
-    ax.set_ylim(centre[1] - half, centre[1] + half)  # type: ignore[attr-defined]
-    ax.set_zlim(centre[2] - half, centre[2] + half)  # type: ignore[attr-defined]
-    ax.set_box_aspect((1.0, 1.0, 1.0))  # type: ignore[attr-defined]
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1.0, 1.0, 1.0))
     eye, up = reading_view(surface, tau)
     elev = float(np.degrees(np.arcsin(np.clip(eye[2], -1.0, 1.0))))
     elev = float(np.clip(elev, -89.5, 89.5))  # matplotlib's view is undefined straight down
@@ -168,7 +176,7 @@ def draw_formation(ax: object, surface: object, tau: np.ndarray, x: np.ndarray, 
     ends = np.stack([centre, centre + half * up])
 
     def up_angle(roll: float) -> float:
-        ax.view_init(elev=elev, azim=azim, roll=roll)  # type: ignore[attr-defined]
+        ax.view_init(elev=elev, azim=azim, roll=roll)
         s = _screen(ax, ends)
         d = s[1] - s[0]
         return float(np.degrees(np.arctan2(d[1], d[0])))
@@ -180,7 +188,7 @@ def draw_formation(ax: object, surface: object, tau: np.ndarray, x: np.ndarray, 
     up_angle(best)
 
 
-def formation_snapshots(run: MethodRun, surface: object, path: Path, instants: Sequence[float],
+def formation_snapshots(run: MethodRun, surface: Surface, path: Path, instants: Sequence[float],
                         title: str = "") -> Path:
     """The team on the surface at a few instants (Fig. 12): one 3-D panel per instant, with the
     local patch of the surface around the team's virtual coordinates, seen so that the formation

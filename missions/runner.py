@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import signal
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -39,6 +39,12 @@ from sim.world import Placement, Turbulence, World, WorldConfig
 __all__ = ["PlanNotClearError", "Progress", "RunResult", "Runner", "RunnerError", "Terminated",
            "endpoint_ports", "make_link", "make_plan", "make_world", "parse_endpoint", "plan_flight",
            "sigterm_interrupts"]
+
+
+def _floats3(v: Iterable[float]) -> tuple[float, float, float]:
+    """A 3-vector (e.g. a row of an ``(n, 3)`` array) as three Python floats."""
+    x, y, z = (float(c) for c in v)
+    return x, y, z
 
 
 class RunnerError(ValueError):
@@ -228,7 +234,8 @@ class _RecordingLink(Link):
 
     def set_attitude_target(self, i: int, q_wxyz: tuple[float, float, float, float], thrust: float) -> None:
         self.inner.set_attitude_target(i, q_wxyz, thrust)
-        self.setpoints[i] = Setpoint(tuple(float(x) for x in q_wxyz), float(thrust))  # type: ignore[arg-type]
+        w, x, y, z = (float(c) for c in q_wxyz)
+        self.setpoints[i] = Setpoint((w, x, y, z), float(thrust))
 
     def stop_stream(self, i: int) -> None:
         self.inner.stop_stream(i)
@@ -310,12 +317,15 @@ class Runner:
         try:
             result = client.run()
         except KeyboardInterrupt as exc:
+            log.tau_substep_limit_hits = client.tau_substep_limit_hits
             log.close(RunStatus.INTERRUPTED,
                       "interrupted (SIGTERM)" if isinstance(exc, Terminated) else "interrupted (Ctrl-C)")
             raise
         except BaseException as exc:
+            log.tau_substep_limit_hits = client.tau_substep_limit_hits
             log.close(RunStatus.FAILED, f"{type(exc).__name__}: {exc}")
             raise
+        log.tau_substep_limit_hits = result.tau_substep_limit_hits
         for i, t in result.dropped:
             log.dropped(i, t)
         if result.completed:
@@ -327,15 +337,16 @@ class Runner:
         return RunResult(RunStatus(summary["status"]), log.dir, summary)
 
     def _tick(self, log: FlightLog, rec: _RecordingLink, tk: GuidanceTick) -> None:
+        log.tau_substep_limit_hits = self._client.tau_substep_limit_hits  # for the summaries on the way
         if not self._t_guidance:  # the formation phase began one guidance period before its first tick
             self._t_guidance.append(tk.time_s - 1.0 / self.mission.rate_hz)
         ticks = {}
         for row, i in enumerate(tk.members):
-            ticks[i] = TickSample(tuple(float(x) for x in tk.position_enu_m[row]),  # type: ignore[arg-type]
+            ticks[i] = TickSample(_floats3(tk.position_enu_m[row]),
                                   (float(tk.tau[row, 0]), float(tk.tau[row, 1])),
-                                  tuple(float(x) for x in np.ravel(tk.e_s[row])),  # type: ignore[arg-type]
+                                  _floats3(np.ravel(tk.e_s[row])),
                                   (float(tk.e_c[row, 0]), float(tk.e_c[row, 1])),
-                                  tuple(float(x) for x in tk.velocity_cmd_enu[row]))  # type: ignore[arg-type]
+                                  _floats3(tk.velocity_cmd_enu[row]))
         t_form = tk.time_s - self._t_guidance[0]
         log.sample(tk.time_s, Stage.GUIDANCE.value, self.link.telemetry_all(), rec.setpoints, ticks,
                    t_formation=t_form)

@@ -19,6 +19,7 @@ optional MAVLink 2 signing. Garbage never raises: it is dropped and counted in :
 
 from __future__ import annotations
 
+import errno
 import math
 import socket
 import struct
@@ -33,10 +34,11 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import VtolState
 from sim.errors import SimError
-from sim.vehicle import FailsafeAction, Mode, Result, VehicleState
+from sim.vehicle import FailsafeAction, Mode, Result, VehicleParams, VehicleState
 from sim.world import World
 
 __all__ = [
+    "EndpointClosedError",
     "EndpointConfig",
     "EndpointConfigError",
     "EndpointStats",
@@ -64,6 +66,10 @@ _MAX_DATAGRAM_BYTES = 1400  # telemetry due at one tick shares datagrams up to t
 
 class EndpointConfigError(SimError, ValueError):
     """An endpoint configuration is out of range."""
+
+
+class EndpointClosedError(RuntimeError):
+    """A closed endpoint was polled (its socket is gone): a bug of the caller, not a bad input."""
 
 
 class Px4Mode(Enum):
@@ -267,9 +273,9 @@ class EndpointConfig:
 
     @classmethod
     def px4_instance(cls, i: int, *, port: int = 14540, local_base: int = 14580,
-                     **kw: object) -> EndpointConfig:
+                     **kw: Any) -> EndpointConfig:
         """PX4 SITL instance ``i``: system id i + 1, from local_base + i to port + i."""
-        return cls(system_id=i + 1, local_port=local_base + i, remote_port=port + i, **kw)  # type: ignore[arg-type]
+        return cls(system_id=i + 1, local_port=local_base + i, remote_port=port + i, **kw)
 
 
 def _finite(*xs: float) -> bool:
@@ -376,7 +382,7 @@ class VehicleEndpoint:
         return (f"VehicleEndpoint(index={self._i}, sysid={self.system_id}, address={self.address}, "
                 f"remote={self._remote})")
 
-    def _vehicle_params(self):  # type: ignore[no-untyped-def]
+    def _vehicle_params(self) -> VehicleParams:
         return self._world.vehicle(self._i).params
 
     def _now_s(self) -> float:
@@ -420,17 +426,28 @@ class VehicleEndpoint:
 
     # ----------------------------------------------------------------- receive
     def poll(self, max_datagrams: int = _MAX_DATAGRAMS_PER_POLL) -> int:
-        """Read and act on waiting datagrams (at most ``max_datagrams``); returns how many were read."""
+        """Read and act on waiting datagrams (at most ``max_datagrams``); returns how many were read.
+
+        Every call ends: it reads at most ``max_datagrams`` times, and a socket error ends it. An
+        error of the socket's own (on Linux the ICMP port-unreachable of an earlier send surfaces as
+        ``ConnectionRefusedError`` on the next receive) is counted in ``stats.send_errors`` and the
+        poll returns (datagrams behind it are read by the next poll); a closed endpoint raises
+        :class:`EndpointClosedError`.
+        """
+        if self._closed:
+            raise EndpointClosedError(f"vehicle {self._i} (system id {self.system_id}): poll() after close()")
         n = 0
-        while n < max_datagrams:
+        for _ in range(max_datagrams):
             try:
                 data, addr = self._sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
                 break
-            except OSError:
-                # ICMP port-unreachable from an earlier send surfaces here on Linux: not ours to fail on
-                self.stats.send_errors += 1
-                continue
+            except OSError as exc:
+                if exc.errno in (errno.EBADF, errno.ENOTSOCK):  # the descriptor is gone
+                    raise EndpointClosedError(f"vehicle {self._i} (system id {self.system_id}): socket "
+                                              f"closed under poll(): {exc}") from exc
+                self.stats.send_errors += 1  # not ours to fail on; no retry in this call
+                break
             n += 1
             self.handle_datagram(data, addr)
         return n
@@ -626,7 +643,8 @@ class VehicleEndpoint:
         if m.type_mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
             st.bad_setpoints += 1  # body-rate-only setpoints are not simulated
             return
-        q = tuple(float(x) for x in m.q)
+        qw, qx, qy, qz = (float(x) for x in m.q)  # MAVLink's q is float[4]
+        q = (qw, qx, qy, qz)
         thrust = float(m.thrust)
         if m.type_mask & mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
             thrust = self._last_att[1] if self._last_att is not None else 0.0
@@ -634,12 +652,12 @@ class VehicleEndpoint:
             st.bad_setpoints += 1
             return
         try:
-            self._world.set_attitude_target(self._i, q, thrust)  # type: ignore[arg-type]
+            self._world.set_attitude_target(self._i, q, thrust)
         except ValueError:
             st.bad_setpoints += 1  # refused by the vehicle (non-unit quaternion, thrust out of [0, 1])
             return
         st.setpoints += 1
-        self._last_att = (q, thrust, int(m.type_mask))  # type: ignore[assignment]
+        self._last_att = (q, thrust, int(m.type_mask))
 
     def _on_set_position_target(self, m: mavlink.MAVLink_set_position_target_local_ned_message) -> None:
         st = self.stats
@@ -730,7 +748,8 @@ class VehicleEndpoint:
                 return
             v.params = replace(v.params, com_obl_rc_act=FailsafeAction[names[int(value)]])
         else:
-            v.params = replace(v.params, **{spec.attr: float(value)})
+            changes: dict[str, Any] = {spec.attr: float(value)}  # spec.attr names a float field
+            v.params = replace(v.params, **changes)
 
     # ----------------------------------------------------------------- misc messages
     def _on_timesync(self, m: mavlink.MAVLink_timesync_message) -> None:

@@ -19,8 +19,10 @@ from __future__ import annotations
 import math
 import numbers
 from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass, field, fields
 from enum import Enum
+from typing import Literal, overload
 
 from autopilot import (
     FwAirspeedParams,
@@ -250,18 +252,24 @@ def _is_real(x: object) -> bool:
     return type(x) is float or (isinstance(x, numbers.Real) and not isinstance(x, bool))
 
 
-def _finite_tuple(name: str, value: object, n: int) -> tuple[float, ...]:
+@overload
+def _finite_tuple(name: str, value: Iterable[object], n: Literal[3]) -> Vec3: ...
+@overload
+def _finite_tuple(name: str, value: Iterable[object], n: Literal[4]) -> Quat: ...
+def _finite_tuple(name: str, value: Iterable[object], n: int) -> tuple[float, ...]:
+    """``value`` as ``n`` finite floats (the length is checked, so the overloads' tuples hold)."""
     if isinstance(value, str | bytes):
         raise SetpointError(f"{name} must be a sequence of {n} numbers, got {type(value).__name__}")
     try:
-        items = tuple(value)  # type: ignore[arg-type]
+        items = tuple(value)
     except TypeError:
         raise SetpointError(f"{name} must be a sequence of {n} numbers, got {type(value).__name__}") from None
     if len(items) != n:
         raise SetpointError(f"{name} must hold {n} values, got {len(items)}")
     out = []
     for i, x in enumerate(items):
-        if not _is_real(x):
+        # `not _is_real(x)` spelled out, so that the type checker narrows x to a real number
+        if type(x) is not float and (isinstance(x, bool) or not isinstance(x, numbers.Real)):
             raise SetpointError(f"{name}[{i}] must be a number, got {type(x).__name__}")
         if not math.isfinite(x):
             raise SetpointError(f"{name}[{i}] must be finite, got {x!r}")
@@ -560,7 +568,7 @@ class Vehicle:
             raise SetpointError(f"q_wxyz must be a unit quaternion, got norm {norm:.6g}")
         if not _is_real(thrust) or not 0.0 <= thrust <= 1.0:
             raise SetpointError(f"thrust must be a finite number within [0, 1], got {thrust!r}")
-        roll, pitch, yaw = quat_to_euler(q)  # type: ignore[arg-type]
+        roll, pitch, yaw = quat_to_euler(q)
         t = self.time_s
         if t - self._att_last > self.params.com_of_loss_t:
             self._att_start = t
@@ -583,7 +591,7 @@ class Vehicle:
         if t - self._pv_last > self.params.com_of_loss_t:
             self._pv_start = t
         self._pv_last = t
-        self._sp_pv = (pos, vel, None if yaw is None else float(yaw))  # type: ignore[assignment]
+        self._sp_pv = (pos, vel, None if yaw is None else float(yaw))
         self._pv_latest = True
 
     # ----------------------------------------------------------------- mode helpers

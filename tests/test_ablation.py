@@ -5,12 +5,12 @@ import json
 
 import numpy as np
 import pytest
+from helpers import replace_once
 
+from guidance.ptframe import appendix_a_surface
 from missions import cli
 from missions.config import FieldKind
 from missions.experiments import load_bundled, mission_path, run_fields
-
-pytest.importorskip("guidance.ptframe")
 
 GVF, DGVF, NGVF, DNGVF = FieldKind.GVF, FieldKind.DGVF, FieldKind.NGVF, FieldKind.DNGVF
 
@@ -49,12 +49,23 @@ def test_full_ablation_claims(name):
 
 def _small_mission(tmp_path):
     text = mission_path("ablation-uniform").read_text()
-    text = (text.replace("robots = 51", "robots = 9")
-            .replace("duration = 500.0", "duration = 10.0")
-            .replace("window = [150.0, 500.0]", "window = [5.0, 10.0]"))
+    text = replace_once(text, "robots = 51", "robots = 9")
+    text = replace_once(text, "duration = 500.0", "duration = 10.0")
+    text = replace_once(text, "window = [150.0, 500.0]", "window = [5.0, 10.0]")
     path = tmp_path / "small.toml"
     path.write_text(text)
     return path
+
+
+def test_patched_mission_text_fails_loudly_when_the_text_is_not_there():
+    # _small_mission patches the bundled file; if its wording changes, the patch must not silently
+    # leave the 51-robot, 500-s mission in place
+    assert replace_once("robots = 51\nduration = 5.0\n", "robots = 51", "robots = 9") == (
+        "robots = 9\nduration = 5.0\n")
+    with pytest.raises(AssertionError, match=r"'robots = 51'.*found 0"):
+        replace_once("robots = 50\n", "robots = 51", "robots = 9")
+    with pytest.raises(AssertionError, match=r"'x = 1'.*found 2"):
+        replace_once("x = 1\nx = 1\n", "x = 1", "x = 2")
 
 
 def test_cli_ablation_json_layout_and_determinism(tmp_path, capsys):
@@ -110,7 +121,6 @@ def test_formation_snapshots_read_as_designed_not_mirrored(tau_f):
     # bottom; seen from the other side of the surface the letters are mirrored
     import matplotlib.pyplot as plt
 
-    from guidance.ptframe import appendix_a_surface
     from missions import plots
 
     offsets = load_bundled("ablation-taes").phases[0].formation.offsets()

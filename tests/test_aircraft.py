@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import replace_once
 
 from sim.aircraft import MODELS_DIR, Aircraft, AircraftState, InitialConditions, available_models
 from sim.errors import (
@@ -318,7 +319,7 @@ def test_malformed_engines_and_metrics(tmp_path: Path, capfd: pytest.CaptureFixt
         Aircraft(models_dir=tmp_path / "b")
     folder = _copy_model(tmp_path / "c")
     xml = folder / "quadplane.xml"
-    xml.write_text(xml.read_text().replace('<wingarea unit="M2"> 0.50 </wingarea>', ""))
+    xml.write_text(replace_once(xml.read_text(), '<wingarea unit="M2"> 0.50 </wingarea>', ""))
     # JSBSim itself loads this (wing area 0, so no aerodynamic force at all): the wrapper refuses it
     with pytest.raises(MalformedAircraftError, match="no positive wing area"):
         Aircraft(models_dir=tmp_path / "c")

@@ -22,13 +22,14 @@ from autopilot import (
     wrap_pi,
 )
 
-RNG = np.random.default_rng(7)
+SEED = 7  # each test draws from its own generator: results independent of test order
 
 
 def test_enu_ned_known_values_and_round_trip():
+    rng = np.random.default_rng(SEED)
     assert enu_to_ned((1.0, 2.0, 3.0)) == (2.0, 1.0, -3.0)
     assert ned_to_enu((2.0, 1.0, -3.0)) == (1.0, 2.0, 3.0)
-    arr = RNG.normal(size=(5, 4, 3))
+    arr = rng.normal(size=(5, 4, 3))
     np.testing.assert_array_equal(ned_to_enu(enu_to_ned(arr)), arr)
     assert enu_to_ned(arr).shape == arr.shape
 
@@ -42,7 +43,8 @@ def test_wrap_pi(angle, want):
 
 
 def test_wrap_pi_range():
-    for a in RNG.uniform(-50, 50, 1000):
+    rng = np.random.default_rng(SEED)
+    for a in rng.uniform(-50, 50, 1000):
         w = wrap_pi(a)
         assert -math.pi < w <= math.pi
         assert math.isclose(math.cos(w), math.cos(a), abs_tol=1e-9)
@@ -71,9 +73,10 @@ def test_quaternion_known_values():
 
 
 def test_quaternion_euler_round_trip_and_zyx_order():
+    rng = np.random.default_rng(SEED)
     for _ in range(500):
-        r, y = RNG.uniform(-math.pi, math.pi, 2)
-        p = RNG.uniform(-1.5, 1.5)
+        r, y = rng.uniform(-math.pi, math.pi, 2)
+        p = rng.uniform(-1.5, 1.5)
         q = euler_to_quat(r, p, y)
         assert math.isclose(sum(c * c for c in q), 1.0, rel_tol=1e-12)
         np.testing.assert_allclose(quat_to_euler(q), (r, p, y), atol=1e-9)
@@ -100,9 +103,10 @@ def test_quat_to_euler_gimbal_lock_stays_finite():
 
 
 def test_euler_and_body_rates_round_trip():
+    rng = np.random.default_rng(SEED)
     for _ in range(200):
-        r, p = RNG.uniform(-1.2, 1.2, 2)
-        rates = tuple(RNG.normal(size=3))
+        r, p = rng.uniform(-1.2, 1.2, 2)
+        rates = tuple(rng.normal(size=3))
         back = body_rates_to_euler_rates(r, p, *euler_rates_to_body_rates(r, p, *rates))
         np.testing.assert_allclose(back, rates, atol=1e-9)
     # level: body rates equal Euler rates
@@ -123,8 +127,9 @@ def test_geodetic_known_values(lat, m_per_deg_lat, m_per_deg_lon):
 
 
 def test_geodetic_round_trip_and_arrays():
+    rng = np.random.default_rng(SEED)
     ltp = LocalTangentPlane(47.397742, 8.545594, 488.0)  # PX4 SITL default home
-    pts = RNG.uniform(-3000, 3000, size=(100, 3))
+    pts = rng.uniform(-3000, 3000, size=(100, 3))
     lat, lon, alt = ltp.to_geodetic(pts[:, 0], pts[:, 1], pts[:, 2])
     n, e, d = ltp.to_ned(lat, lon, alt)
     np.testing.assert_allclose(np.stack((n, e, d), axis=1), pts, atol=1e-6)
@@ -147,13 +152,14 @@ def _ecef(lat, lon, h):
 
 
 def test_geodetic_accuracy_against_exact_ecef_within_2km():
+    rng = np.random.default_rng(SEED)
     lat0, lon0 = 45.0, 8.0
     ltp = LocalTangentPlane(lat0, lon0, 0.0)
     la, lo = math.radians(lat0), math.radians(lon0)
     rot = np.array([[-math.sin(la) * math.cos(lo), -math.sin(la) * math.sin(lo), math.cos(la)],
                     [-math.sin(lo), math.cos(lo), 0.0]])  # ECEF → (north, east)
     worst = 0.0
-    for n_t, e_t in RNG.uniform(-2000, 2000, size=(50, 2)):
+    for n_t, e_t in rng.uniform(-2000, 2000, size=(50, 2)):
         lat, lon, _ = ltp.to_geodetic(n_t, e_t, 0.0)
         exact = rot @ (_ecef(lat, lon, 0.0) - _ecef(lat0, lon0, 0.0))
         worst = max(worst, float(np.hypot(*(exact - (n_t, e_t)))))

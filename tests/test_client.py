@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -12,8 +13,8 @@ import pytest
 from mavlink_helpers import free_port_block
 
 import guidance as g
-from missions.client import GuidanceSpec, MissionClient, MissionPlan, Stage
-from missions.link import InProcessLink, LinkAck, MavlinkLink
+from missions.client import GuidanceSpec, GuidanceTick, MissionClient, MissionPlan, MissionResult, Stage
+from missions.link import InProcessLink, Link, LinkAck, MavlinkLink
 from sim.vehicle import Mode
 from sim.world import World, WorldConfig
 
@@ -28,19 +29,70 @@ def plan(duration: float = 45.0) -> MissionPlan:
     return MissionPlan(spec, tau0=((0.0, 0.0), (10.0, 0.0)), altitude_m=40.0, duration_s=duration)
 
 
-def check_formation(res, link) -> None:  # type: ignore[no-untyped-def]
+def fly(link: Link, p: MissionPlan) -> tuple[MissionResult, np.ndarray]:
+    """Fly ``p``; also the link-clock time (s) of the telemetry each guidance tick used, per member."""
+    heard: list[list[float]] = []
+
+    def on_tick(tk: GuidanceTick) -> None:
+        tels = [link.telemetry(i) for i in tk.members]
+        heard.append([t.time_s for t in tels if t is not None])
+
+    return MissionClient(link, p, on_tick=on_tick).run(), np.array(heard)
+
+
+def check_formation(res: MissionResult, heard: np.ndarray, p: MissionPlan) -> float:
+    """Every guidance tick once the transient has settled, against bounds from the gains.
+
+    Near the plane the normalized field is linear: with J = [u w], φ̇ = −v_c (I + J Jᵀ) K φ, so the
+    errors in the plane decay at 2 k1 v_c and along its normal at k3 v_c, both 0.15 /s here:
+    T = 1 / (2 k1 v_c) = 6.7 s, settled after 3 T = 20 s (e^-3 of the transient left). The field
+    commands the speed v_c and closes along-track errors through τ: a vehicle that flies δv slower
+    than commanded trails by δv · T at steady state (φ̇ = −δv − φ / T), the speed-loop share that no
+    field gain removes. δv is measured on the clock τ is integrated on, the link's (over MAVLink a
+    simulator that falls behind its time scale on a loaded machine flies slower in link time). The
+    consensus on τ is faster than T (k_c · λmax(L) · v_c / ‖χt‖ ≈ 1.5 /s), so by 3 T it too is
+    within e^-3 of where it started. Returns δv (m/s).
+    """
     assert res.completed and res.stage is Stage.DONE and res.members == (0, 1)
-    last = res.ticks[-1]
-    p = last.position_enu_m
-    assert abs(p[1, 0] - p[0, 0] - 30.0) < 3.0  # 30 m apart east
-    assert abs(p[1, 1] - p[0, 1]) < 3.0  # abreast
-    assert np.all(np.abs(last.e_s) < 3.0) and np.all(np.abs(last.e_c) < 1.0)
+    gs = p.guidance
+    tau_s = 1.0 / (2.0 * gs.k[0] * gs.vc)
+    assert gs.k[0] == gs.k[1] and gs.k[2] * gs.vc == pytest.approx(1.0 / tau_s)  # one rate, as above
+    t = np.array([tk.time_s for tk in res.ticks]) - res.ticks[0].time_s
+    settled = t >= 3.0 * tau_s
+    # the check is not vacuous: ticks after the transient, over more than half of what is left of
+    # the phase (not a count of ticks: over MAVLink at 8× real time that is this machine's speed)
+    assert np.count_nonzero(settled) >= 5 and t[-1] - 3.0 * tau_s > 0.5 * (p.duration_s - 3.0 * tau_s)
+    assert all(tk.members == (0, 1) for tk in res.ticks) and heard.shape == (len(res.ticks), 2)
+    pos = np.stack([tk.position_enu_m for tk in res.ticks])  # (ticks, 2, 3)
+    # speed over ground in link time, over the last ≥ 1 s of telemetry (each position's own stamp)
+    dv = 0.0
+    for k in np.flatnonzero(settled):
+        for i in range(2):
+            j = int(np.searchsorted(heard[:, i], heard[k, i] - 1.0, side="right")) - 1
+            v = np.linalg.norm(pos[k, i] - pos[j, i]) / (heard[k, i] - heard[j, i])
+            dv = max(dv, abs(float(np.linalg.norm(res.ticks[k].velocity_cmd_enu[i])) - v))
+    lag = dv * tau_s
+    es = np.array([np.linalg.norm(tk.e_s, axis=1).max() for tk in res.ticks])
+    form = np.abs(np.stack([pos[:, 1, 0] - pos[:, 0, 0] - 30.0,  # 30 m apart east
+                            pos[:, 1, 1] - pos[:, 0, 1]], axis=1)).max(axis=1)  # abreast
+    ec = np.array([np.abs(tk.e_c).max() for tk in res.ticks])
+    decay = np.exp(-t / tau_s)
+    bound_es = es.max() * decay + lag
+    bound_form = form[0] * decay + 2.0 * lag  # two vehicles' lags, of either sign
+    for name, x, bound in (("e_s", es, bound_es), ("formation", form, bound_form),
+                           ("e_c", ec, np.full_like(t, ec[0] * math.exp(-3.0)))):
+        print(f"{name}: at most {np.max((x / bound)[settled]):.2f} of its bound (δv {dv:.3f} m/s)")
+        assert np.all(x[settled] <= bound[settled]), (name, t[settled][x[settled] > bound[settled]])
+    return dv
 
 
 def test_in_process_ground_to_formation() -> None:
     link = InProcessLink(World(WorldConfig(n_vehicles=2)))
-    res = MissionClient(link, plan()).run()
-    check_formation(res, link)
+    p = plan()
+    res, heard = fly(link, p)
+    # the world is the link's clock, so δv is the speed loop's alone (measured 0.17 m/s): within 2 %
+    # of v_c, which holds the along-track allowance δv · T to 2 m
+    assert check_formation(res, heard, p) < 0.02 * p.guidance.vc
     link.advance(0.1)
     assert all(link.telemetry(i).mode is Mode.HOLD for i in range(2))
 
@@ -78,8 +130,9 @@ def test_two_vehicles_over_mavlink_ground_to_formation() -> None:
     try:
         assert "ready" in (srv.stdout.readline() if srv.stdout else "")
         with MavlinkLink(2, base_port=base, time_scale=speed) as link:
-            res = MissionClient(link, plan()).run()
-            check_formation(res, link)
+            p = plan()
+            res, heard = fly(link, p)
+            check_formation(res, heard, p)
     finally:
         srv.terminate()
         try:

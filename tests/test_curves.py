@@ -2,8 +2,10 @@ import math
 
 import numpy as np
 import pytest
+from helpers import appendix_a_point, polygon_length
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.integrate import quad
 from scipy.interpolate import CubicSpline
 
 from guidance.curves import (
@@ -144,7 +146,39 @@ def test_fit_appendix_a_reference_speed():
     c = HermiteCurve.fit(AppendixACurve()(2 * np.pi * np.arange(n) / n), closed=True)
     assert c.points.shape == (n + 1, 3)
     np.testing.assert_allclose(np.linalg.norm(c.velocities, axis=1), 0.1, rtol=1e-14)
-    assert c.period == pytest.approx(28496.37461169185, rel=1e-12)
+    # eq. (42): Γ_i = 10 d_{i+1,i}, so the period is 10 × the length of the closed 100-gon through
+    # the samples of the printed formula (math only, no numpy, no fit): ≈ 28496.37. 100 chords
+    # summed by fsum: round-off ~1e-15 relative, hence rel=1e-12
+    polygon = polygon_length([appendix_a_point(2 * math.pi * i / n) for i in range(n)], closed=True)
+    assert c.period == pytest.approx(10.0 * polygon, rel=1e-12)
+
+
+def test_appendix_a_polygon_is_the_arc_length_less_the_chord_deficit():
+    # independent of the polygon sum: a chord of an arc of length s and curvature κ is
+    # s (1 - κ² s²/24 + O(s⁴)); with s ≈ |f'| Δω the 100-gon is shorter than the curve by
+    # (Δω²/24) ∫ |f' × f''|² / |f'|³ dω. Both integrals by quad of the printed curve's complex form
+    # x + iy = 200 e^{2iω} + 50 e^{5iω} + 50 e^{-iω}. Measured: the deficit is 1.32e-3 of the
+    # length and the O(Δω⁴) remainder 2.1e-6 (≈ the deficit squared), so rel=1e-5; 99 or 101
+    # samples would move the polygon by 2.7e-5
+    amp, freq = np.array([200.0, 50.0, 50.0]), np.array([2.0, 5.0, -1.0])
+
+    def deriv(w, k):
+        return complex(np.sum(amp * (1j * freq) ** k * np.exp(1j * freq * w)))
+
+    def speed(w):
+        return abs(deriv(w, 1))
+
+    def bend(w):
+        d1, d2 = deriv(w, 1), deriv(w, 2)
+        return (d1.real * d2.imag - d1.imag * d2.real) ** 2 / abs(d1) ** 3
+
+    arc = quad(speed, 0.0, 2 * math.pi, limit=200, epsabs=0.0, epsrel=1e-12)[0]
+    deficit = quad(bend, 0.0, 2 * math.pi, limit=200, epsabs=0.0, epsrel=1e-10)[0]
+    n = 100
+    predicted = 10.0 * (arc - (2 * math.pi / n) ** 2 / 24.0 * deficit)
+    c = HermiteCurve.fit(AppendixACurve()(2 * np.pi * np.arange(n) / n), closed=True)
+    assert c.period == pytest.approx(predicted, rel=1e-5)
+    assert c.period < 10.0 * arc * (1 - 1e-3)  # the chord sum, not the arc length
 
 
 @pytest.mark.parametrize(

@@ -9,14 +9,14 @@ import time
 import pytest
 from mavlink_helpers import free_port_block
 
-mavsdk = pytest.importorskip("mavsdk")
-from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk.plugins.action.action import Action  # noqa: E402
-from mavsdk.plugins.offboard.offboard import Attitude, Offboard  # noqa: E402
-from mavsdk.plugins.telemetry.telemetry import FlightMode, Telemetry, VtolState  # noqa: E402
+# mavsdk is a hard dependency (pyproject.toml): a broken install must fail here, not skip
+from mavsdk import ComponentType, Configuration, Mavsdk
+from mavsdk.plugins.action.action import Action
+from mavsdk.plugins.offboard.offboard import Attitude, Offboard
+from mavsdk.plugins.telemetry.telemetry import FlightMode, Telemetry, VtolState
 
-from sim.server import ServerConfig, SimServer  # noqa: E402
-from sim.world import WorldConfig  # noqa: E402
+from sim.server import ServerConfig, SimServer
+from sim.world import WorldConfig
 
 
 def _until(pred, timeout: float) -> bool:  # type: ignore[no-untyped-def]

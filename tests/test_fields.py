@@ -2,7 +2,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from reference_fields import one_robot
 from scipy.integrate import solve_ivp
@@ -44,8 +44,9 @@ def test_batched_equals_one_robot_reference(surf_name, name, seed):
     field, rng = _field(name, surf, n, seed, singular_threshold=1e-9)
     xi = _state(surf, n, rng)
     t = field.terms(xi)
-    if np.any(t.gain_factor != 1.0):
-        return  # reference has no gain adaptation; such states are measure-zero here
+    # the reference has no gain adaptation; with ε = 1e-9 such states are measure-zero, and a
+    # rejected draw is not counted as a pass (hypothesis fails the test if it rejects too many)
+    assume(np.all(t.gain_factor == 1.0))
     out = field(xi)
     adj = field.graph.adjacency
     for i in range(n):
@@ -159,6 +160,16 @@ def test_theorem3_zero_coordination_error_stays_zero():
     assert ec("dgvf", xi_on) > 1e-2
 
 
+def _alpha_bound(eps):
+    """Largest |α - 1| of the adapted gain (docs/fields.md, item 4): with a = J w, b = K φ and
+    ‖a - b‖ = δ < ε‖a‖, the chord {α b} of the disc ‖a - α b‖ <= ε‖a‖ through b is split by b
+    into two parts whose product is (ε‖a‖)² - δ² (intersecting chords); the shorter one is at most
+    the square root of that, and it is |α - 1| ‖b‖ with ‖b‖ >= ‖a‖ - δ. So
+    |α - 1| <= sqrt(ε² - s²) / (1 - s), s = δ/‖a‖, whose largest value (at s = ε²) is
+    ε / sqrt(1 - ε²). The other root can be 2ε/(1 - ε) away."""
+    return eps / np.sqrt(1.0 - eps * eps)
+
+
 def test_gain_adaptation_near_singular_set():
     surf = g.Cylinder(radius=5.0)
     graph, form = g.Graph.ring(2), g.Formation.zeros(2)
@@ -171,7 +182,35 @@ def test_gain_adaptation_near_singular_set():
     t = field.terms(np.concatenate([x, tau], axis=1))
     assert np.all(np.isfinite(t.xi_dot))
     np.testing.assert_allclose(t.denominator, 0.1 * np.linalg.norm(jw, axis=1), rtol=1e-9)
-    assert np.all(np.abs(t.gain_factor - 1) < 0.25) and np.all(t.gain_factor != 1.0)
+    # exactly on the set (K φ = J w) the roots are 1 ± ε, equally near 1: the lower one is taken
+    assert t.gain_factor[0] == pytest.approx(0.9, abs=1e-12)
+    assert 0 < abs(t.gain_factor[1] - 1) <= _alpha_bound(0.1) + 1e-12
+
+
+@pytest.mark.parametrize("eps", [0.1, 0.3])
+def test_gain_factor_stays_within_its_derived_bound(eps):
+    # plane with J = [e_x, e_y] (J w = e_y for v = (1, 0)) and k = 0.5: K φ = b is placed
+    # uniformly in the ball ‖b - J w‖ < ε, i.e. every robot is inside the adaptation set. The
+    # 1e-12 covers the round-off of the quadratic's roots (O(1) numbers, a few operations)
+    n = 500
+    surf = g.Plane(u=(1.0, 0.0, 0.0), w=(0.0, 1.0, 0.0))
+    field = g.make_field("gvf", surface=surf, graph=g.Graph.ring(n), formation=g.Formation.zeros(n),
+                         k=0.5, kc=0.1, v=(1.0, 0.0), vc=10.0, singular_threshold=eps)
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(n, 3))
+    d *= eps * rng.uniform(0, 1, (n, 1)) ** (1 / 3) / np.linalg.norm(d, axis=1, keepdims=True)
+    d[0] = 0.0  # exactly on the set: roots 1 ± ε
+    tau = np.zeros((n, 2))
+    b = np.array([0.0, 1.0, 0.0]) + d
+    t = field.terms(np.concatenate([surf.f(tau) + b / 0.5, tau], axis=1))
+    assert np.all(t.gain_factor != 1.0)
+    np.testing.assert_allclose(t.denominator, eps, rtol=1e-9)  # ‖J w - α K φ‖ = ε ‖J w‖
+    dev = np.abs(t.gain_factor - 1.0)
+    assert dev.max() <= _alpha_bound(eps) + 1e-12
+    # the bound is nearly reached: on the set itself |α - 1| = ε. Picking the far root instead
+    # would exceed it (for b = (1 + ε/2) J w the far root is 1 - 3ε/(2 + ε), the near one
+    # 1 + ε/(2 + ε)), as would an α that leaves the denominator anywhere but at ε ‖J w‖
+    assert dev[0] == pytest.approx(eps, abs=1e-12)
 
 
 def test_make_field_errors():

@@ -16,6 +16,7 @@ from guidance.kinematic import (
     run,
     scatter_positions,
 )
+from guidance.ptframe import appendix_a_surface
 from missions.config import FieldKind
 from missions.experiments import build_phases, load_bundled, run_mission
 
@@ -44,17 +45,36 @@ def test_stiffness_estimate_exceeds_explicit_limit():
 @pytest.mark.parametrize("name", ["gvf", "dgvf"])
 def test_hold_field_is_unstable_where_hold_velocity_is_not(name):
     fld, xi0 = _team(name)
-    a = run(xi0, [Phase(0, fld)], 30.0, scheme=Scheme.HOLD_FIELD)
     b = run(xi0, [Phase(0, fld)], 30.0, scheme=Scheme.HOLD_VELOCITY, substeps=2)
     ec_b = b.averages(15, 30).ec
+    # (b) settles from the scattered start (GVF 0.61 m and 1.37; DGVF ~1e-13; a 1e-12 relative
+    # change of the start moves them by < 1e-12: the run never nears the singular set)
     assert b.diverged_at is None and b.averages(15, 30).es < 1.0 and ec_b.max() < 2.0
-    # (a): the consensus overshoots every period; it diverges (decoupled: the feed-forward
-    # amplifies it) or settles into a limit cycle with errors two orders larger
-    if a.diverged_at is None:
-        assert a.averages(15, 30).ec[0] > 100 * ec_b[0]
-    tau1 = a.states[:, :, 3]
-    assert np.abs(np.diff(tau1[-20:], axis=0)).max() > 10 * np.abs(
-        np.diff(b.states[-20:, :, 3], axis=0)).max()
+    assert np.all(b.gain_factor == 1.0)
+    # (a) in the linear regime, not (a)'s long-run state (a limit cycle or a divergence, whose
+    # averages move by 50 % under a 1e-12 change of the start): on the plane with e_c = 0 but for
+    # 1e-8 in τ1 along the ring's top Laplacian mode (-1)^i (λ = 4), the first period is the
+    # explicit Euler step of the consensus alone (φ = 0, so χn = 0 and ‖χt^ph + χn^ph‖ = ‖J w‖):
+    # e_c1 is multiplied by 1 - h k_c1 λmax(D L) = 1 - 0.1 · 0.5 · 4 · 10/‖J w‖ = -16.89. The
+    # decoupled field keeps φ = 0 on the plane (Theorem 3), so that factor repeats every period;
+    # GVF's convergence term then couples in (measured 17.62). Linear to ~1e-8 · 17⁵: rtol 1e-6
+    n = fld.n
+    tau = np.column_stack([1e-8 * (-1.0) ** np.arange(n), np.arange(n) * 30.0])
+    on = np.concatenate([STIFF_PLANE.f(tau), tau], axis=1)
+    t0 = fld.terms(on)
+    lam = np.linalg.eigvals(np.diag(t0.scale * t0.r) @ fld.graph.laplacian()).real.max()
+    amplification = abs(1.0 - 0.1 * fld.kc[0] * lam)
+    a = run(on, [Phase(0, fld)], 0.5, scheme=Scheme.HOLD_FIELD)
+    lin = run(on, [Phase(0, fld)], 0.5, scheme=Scheme.HOLD_VELOCITY)
+    growth = np.abs(a.ec[:, :, 0]).max(axis=1)
+    growth = growth[1:] / growth[:-1]
+    assert growth[0] == pytest.approx(amplification, rel=1e-6)
+    if fld.decoupled:
+        np.testing.assert_allclose(growth, amplification, rtol=1e-6)
+    assert np.all(growth > 10.0)
+    # (b) from the same start: the fast mode is integrated exactly and what is left never grows
+    ec_lin = np.abs(lin.ec[:, :, 0]).max(axis=1)
+    assert np.all(ec_lin[1:] <= ec_lin[0])
 
 
 def test_hold_field_is_fine_when_the_field_is_not_stiff():
@@ -84,7 +104,7 @@ def test_held_velocity_bound_for_the_decoupled_fields():
 
 
 def _appendix(name, n=8, **kw):
-    surf = pytest.importorskip("guidance.ptframe").appendix_a_surface()
+    surf = appendix_a_surface()
     form = g.Formation.from_offsets(np.zeros(n), np.arange(n) * 2000.0 / n)
     fld = g.make_field(name, surface=surf, graph=g.Graph.ring(n), formation=form, k=0.1,
                        kc=(0.5, 0.2), v=(0.5, 1.0), vc=10.0, **kw)
@@ -92,23 +112,83 @@ def _appendix(name, n=8, **kw):
     return fld, xi0
 
 
-@pytest.mark.parametrize("name", ["gvf", "dngvf"])
-def test_exponential_matches_fine_rk4_reference(name):
+# Why the coupled fields' long-run averages are not asserted here: GVF and NGVF reach the singular
+# set ‖χt^ph + χn^ph‖ = 0 on the Appendix A surface within 2-4 s, and from then on their averages
+# are chaotic. A 1e-12 relative change of the start moves NGVF's avg‖e_s‖ over [15, 40] (12 robots)
+# from 0.432 to 0.436 and 0.440 and GVF's over [10, 25] at 4 sub-steps from 1.025 to 0.994: as much
+# as the step does (0.432 at 2 sub-steps, 0.445 at 4), so a 5 % tolerance sat at the edge and the
+# newest numpy/OpenBLAS failed it. The decoupled fields never near the set here and their averages
+# move by < 1e-9 under the same change; the coupled ones are checked before they reach it.
+
+
+def _plain_evaluations(steps, substeps, integrator):
+    """Field evaluations of a run without racing sub-steps (one per instant, plus per period:
+    ETD2RK 2 per sub-step less the reused first, exponential Euler 1 less the reused first)."""
+    per = 2 * substeps - 1 if integrator is TauIntegrator.EXPONENTIAL else substeps - 1
+    return steps + 1 + steps * per
+
+
+@pytest.mark.parametrize(("name", "duration"), [("gvf", 1.5), ("dgvf", 3.0), ("dngvf", 3.0)])
+def test_exponential_scheme_converges_at_second_order(name, duration):
+    # the consensus transient of the Appendix A team (rates ≈ 180/s against h = 0.1 s), up to
+    # before any robot nears the singular set (GVF's first gain adaptation is at 1.8 s, NGVF's
+    # racing sub-steps start at 3.3 s, so NGVF has no such window). Reference: RK4 at h/32 (it
+    # differs from RK4 at h/64 by 8e-6, 3e-5, 6e-5 (GVF, DGVF, DNGVF) in τ, 1e4 times less than the
+    # errors below). Measured max |τ - τ_ref| at 2, 4, 8 sub-steps:
+    #   ETD2RK     GVF 2.144, 0.5651, 0.1441   DGVF 4.876, 1.715, 0.4480   DNGVF 15.08, 4.455, 1.199
+    #   exp-Euler  GVF 8.573, 4.184, 2.066     DGVF 29.03, 17.16, 9.523    DNGVF 68.99, 40.91, 22.72
+    # i.e. observed orders (4 -> 8) 1.97, 1.94, 1.89 for ETD2RK, 1.02, 0.85, 0.85 for exponential
+    # Euler (pre-asymptotic at 2 -> 4: 1.92, 1.51, 1.76). These are truncation errors: a 1e-12
+    # relative change of the start leaves them equal to 6 digits. Asserted: order 2 ± 0.3 and
+    # order 1 ± 0.4 at (4, 8) sub-steps: the measured values sit within 0.11 and 0.15 of them,
+    # and a first-order scheme (0.85-1.02) falls 0.7 or more below the first band
     fld, xi0 = _appendix(name)
-    exp = run(xi0, [Phase(0, fld)], 25.0, substeps=2).averages(10, 25)
-    ref = run(xi0, [Phase(0, fld)], 25.0, integrator=TauIntegrator.RK4, substeps=40)
-    ref_av = ref.averages(10, 25)
-    assert ref.diverged_at is None
-    np.testing.assert_allclose(exp.es, ref_av.es, rtol=0.05)
-    np.testing.assert_allclose(exp.ec, ref_av.ec, rtol=0.05)
+    steps = round(duration / 0.1)
+    ref = run(xi0, [Phase(0, fld)], duration, integrator=TauIntegrator.RK4, substeps=32)
+    assert np.all(ref.gain_factor == 1.0)
+
+    def error(substeps, integrator):
+        res = run(xi0, [Phase(0, fld)], duration, substeps=substeps, integrator=integrator)
+        assert res.evaluations == _plain_evaluations(steps, substeps, integrator)  # no racing
+        return np.abs(res.states[:, :, 3:] - ref.states[:, :, 3:]).max()
+
+    for integrator, order, band in ((TauIntegrator.EXPONENTIAL, 2.0, 0.3),
+                                    (TauIntegrator.EXPONENTIAL_EULER, 1.0, 0.4)):
+        observed = np.log2(error(4, integrator) / error(8, integrator))
+        assert abs(observed - order) < band, (integrator, observed)
 
 
-def test_step_independence_of_the_exponential_scheme():
-    fld, xi0 = _appendix("ngvf", n=12)
-    two = run(xi0, [Phase(0, fld)], 40.0, substeps=2).averages(15, 40)
-    four = run(xi0, [Phase(0, fld)], 40.0, substeps=4).averages(15, 40)
-    np.testing.assert_allclose(two.es, four.es, rtol=0.05)
-    np.testing.assert_allclose(two.ec, four.ec, rtol=0.05)
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["dgvf", "dngvf"])
+def test_exponential_matches_fine_rk4_reference(name):
+    # 25 s, averages over [10, 25]; reference RK4 at h/16 (stable: h/16 · 180/s = 1.1 < 2.78; its
+    # averages differ from RK4 h/40's by < 1e-4 relative). Measured ETD2RK ×2 against it: DGVF
+    # 0.9 %, 0.02 %, 0.03 %; DNGVF 0.3 %, 2.1 %, 2.2 % (avg‖e_s‖, avg|e_c1|, avg|e_c2|), unchanged
+    # to 7 digits by a 1e-12 relative change of the start. rtol 0.05: the documented target
+    # (docs/kinematic.md, "Against the fine-step reference")
+    fld, xi0 = _appendix(name)
+    exp = run(xi0, [Phase(0, fld)], 25.0, substeps=2)
+    ref = run(xi0, [Phase(0, fld)], 25.0, integrator=TauIntegrator.RK4, substeps=16)
+    assert ref.diverged_at is None and np.all(ref.gain_factor == 1.0)
+    ex, rf = exp.averages(10, 25), ref.averages(10, 25)
+    np.testing.assert_allclose(ex.es, rf.es, rtol=0.05)
+    np.testing.assert_allclose(ex.ec, rf.ec, rtol=0.05)
+
+
+@pytest.mark.parametrize("name", ["dgvf", "dngvf"])
+def test_step_independence_of_the_exponential_scheme(name):
+    # 25 s, averages over [10, 25]: 2 against 4 sub-steps. Measured differences: DGVF 0.75 %,
+    # 0.013 %, 0.014 %; DNGVF 0.23 %, 0.86 %, 0.33 % (avg‖e_s‖, avg|e_c1|, avg|e_c2|); a 1e-12
+    # relative change of the start moves them by < 1e-9. rtol 0.05 is the documented step
+    # independence of the default (run(): "step-independent to < 5 %"), 6× the largest measured
+    fld, xi0 = _appendix(name)
+    two = run(xi0, [Phase(0, fld)], 25.0, substeps=2)
+    four = run(xi0, [Phase(0, fld)], 25.0, substeps=4)
+    for res in (two, four):  # the quantity is well conditioned because the set is never near
+        assert np.all(res.gain_factor == 1.0)
+    a2, a4 = two.averages(10, 25), four.averages(10, 25)
+    np.testing.assert_allclose(a2.es, a4.es, rtol=0.05)
+    np.testing.assert_allclose(a2.ec, a4.ec, rtol=0.05)
 
 
 def test_phi_functions_agree_between_eigh_and_expm_paths():

@@ -5,15 +5,19 @@ from __future__ import annotations
 
 import itertools
 import math
+import random
+import select
 import socket
 import threading
 import time
+from types import SimpleNamespace
 from typing import Any
 
 import pytest
 from mavlink_helpers import free_port_block
 from pymavlink.dialects.v20 import common as mavlink
 
+import missions.link as link_module
 from autopilot import LocalTangentPlane, VtolState
 from missions.link import InProcessLink, Link, LinkError, MavlinkLink, Telemetry, px4_api_port
 from sim.server import ServerConfig, SimServer
@@ -25,6 +29,38 @@ ORIGIN = (47.397742, 8.545594, 488.0)  # the worlds' default origin (PX4 SITL's 
 # airborne in fixed-wing loiter (its home is where it starts, 100 m up)
 HOMES = (Placement(), Placement(north_m=1500.0, east_m=300.0, heading_deg=90.0),
          Placement(north_m=-800.0, east_m=-2500.0, alt_agl_m=100.0, airspeed_m_s=15.0, pitch_deg=3.4))
+
+
+class FakeClock:
+    """The clock and ``select`` of :mod:`missions.link` (its ``time.monotonic`` and ``select.select``):
+    time moves only while the link waits, by the timeout it asked for plus a wake-up latency drawn
+    uniformly from [0, ``max_latency_s``] (what a loaded machine adds to every wait). A datagram
+    already waiting ends a wait at once, as select does; the real wait for one is capped at 2 ms, so
+    loopback delivery is seen without the test's outcome depending on the real clock."""
+
+    def __init__(self, max_latency_s: float = 0.0, seed: int = 0) -> None:
+        self.now = 1000.0
+        self.max_latency_s = max_latency_s
+        self._rng = random.Random(seed)
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def select(self, r: list[int], w: list[int], x: list[int],
+               timeout: float | None = None) -> tuple[list[int], list[int], list[int]]:
+        ready = select.select(r, w, x, 0.0 if not timeout else min(timeout, 0.002))
+        if not ready[0] and timeout:
+            self.now += timeout + self._rng.uniform(0.0, self.max_latency_s)
+        return ready
+
+
+@pytest.fixture
+def clock(monkeypatch: pytest.MonkeyPatch) -> Any:
+    """Put every MavlinkLink built after this on a :class:`FakeClock` (latency 0 unless set)."""
+    c = FakeClock()
+    monkeypatch.setattr(link_module, "time", SimpleNamespace(monotonic=c.monotonic, time=time.time))
+    monkeypatch.setattr(link_module, "select", SimpleNamespace(select=c.select))
+    return c
 
 
 class RecordingLink(MavlinkLink):
@@ -150,30 +186,33 @@ def test_one_mission_frame_over_different_px4_homes(served: Any, shift: tuple[fl
 
 
 # ------------------------------------------------------------------------------ staleness
-def test_stale_when_the_server_stops(served: Any) -> None:
+# staleness is counted on the link's clock (a FakeClock here: the world is stepped by the test and
+# the link's time moves only when it waits, so the load of the machine cannot move the instants)
+def test_stale_when_the_server_stops(clock: FakeClock, served: Any) -> None:
     s = served((Placement(), Placement(east_m=20.0)), stale_after_s=0.3)
     link = s.link
     assert link.fresh() == () and link.is_stale(0) and link.telemetry(0) is None  # nothing heard yet
-    s.start()
-    s.wait_heard()
-    link.advance(0.2)
+    s.step(1.1)  # every stream heard (HEARTBEAT is 1 Hz), at link time 0
+    heard = [link.telemetry(i).time_s for i in range(2)]  # type: ignore[union-attr]
     assert link.fresh() == (0, 1) and not link.is_stale(1)
-    s.stop()  # the server stops: nothing more comes in
-    link.advance(0.15)
-    assert link.fresh() == (0, 1)  # not yet: stale_after_s = 0.3
-    link.advance(0.3)
-    assert link.fresh() == () and link.is_stale(0) and link.is_stale(1)
-    assert link.telemetry(0) is not None  # the last telemetry is kept, only marked stale
+    # the server stops: nothing more comes in
+    link.advance(0.29)
+    assert link.fresh() == (0, 1)  # not yet: 0.29 s < stale_after_s = 0.3 since the last position
+    link.advance(0.02)
+    assert link.fresh() == () and link.is_stale(0) and link.is_stale(1)  # 0.31 s > 0.3 s
+    # the last telemetry is kept, only marked stale
+    assert [link.telemetry(i).time_s for i in range(2)] == heard  # type: ignore[union-attr]
 
 
-def test_one_vehicle_stale_the_other_fresh(served: Any) -> None:
+def test_one_vehicle_stale_the_other_fresh(clock: FakeClock, served: Any) -> None:
     s = served((Placement(), Placement(east_m=20.0)), stale_after_s=0.3, speed=1.0)
     s.step(1.1)  # both heard
     assert s.link.fresh() == (0, 1)
-    t_end = time.monotonic() + 0.6
-    while time.monotonic() < t_end:  # only vehicle 0's endpoint keeps serving
+    t0 = s.link.time_s
+    for _ in range(30):  # 0.6 s of world and link time: only vehicle 0's endpoint keeps serving
         s.step(0.02, only=(0,))
-        time.sleep(0.01)
+        s.link.advance(0.02)
+    assert s.link.time_s - t0 == pytest.approx(0.6, abs=1e-9)
     assert s.link.fresh() == (0,) and s.link.is_stale(1)
 
 
@@ -229,6 +268,7 @@ class FakeVehicle:
 
 @pytest.fixture
 def fake() -> Any:
+    """A link on the machine's clock and a FakeVehicle."""
     port = free_port_block(1)
     link = MavlinkLink(1, ports=(port,), command_timeout_s=0.15, command_retries=2)
     v = FakeVehicle(port)
@@ -239,17 +279,48 @@ def fake() -> Any:
         v.close()
 
 
-def test_command_times_out_with_result_none(fake: Any) -> None:
-    link, v = fake
+@pytest.fixture
+def fake_on_clock(clock: FakeClock) -> Any:
+    """The same on a :class:`FakeClock` (link, vehicle, clock)."""
+    port = free_port_block(1)
+    link = MavlinkLink(1, ports=(port,), command_timeout_s=0.15, command_retries=2)
+    v = FakeVehicle(port)
+    try:
+        yield link, v, clock
+    finally:
+        link.close()
+        v.close()
+
+
+def _hear(link: MavlinkLink, v: FakeVehicle) -> None:
+    """The vehicle's heartbeat reaches the link (which then knows where to send)."""
+    v.heartbeat()
+    for _ in range(200):
+        link.advance(0.05)
+        if link.heartbeat_heard(0):
+            return
+    raise AssertionError("the FakeVehicle's HEARTBEAT never reached the link")
+
+
+# a loaded machine: every wait of the link's loop ends up to 20 ms late (the failure this stands for,
+# 17 setpoints in 1 s where 20 were due, is a mean lateness of ≈ 9 ms per wake of a loop that slept a
+# whole period after each send: 1 s / 17 ≈ 59 ms)
+LOAD_S = 0.02
+
+
+def test_command_times_out_with_result_none(fake_on_clock: Any) -> None:
+    link, v, clock = fake_on_clock
     ack = link.arm(0)
     assert ack.result is None and ack.timed_out and not ack.accepted and "not heard" in ack.reason
-    v.heartbeat()
-    link.advance(0.05)
-    t0 = time.monotonic()
+    _hear(link, v)
+    clock.max_latency_s = LOAD_S
+    t0 = link.time_s
     ack = link.arm(0)
-    took = time.monotonic() - t0
+    took = link.time_s - t0
     assert ack.result is None and ack.timed_out and ack.command == "arm"
-    assert "2 tries" in ack.reason and 0.29 < took < 0.6  # 2 tries × 0.15 s, bounded
+    # 2 tries × 0.15 s on the link's clock; each try ends at the first pass of the loop past its
+    # deadline, which comes at most one wake-up latency late
+    assert "2 tries" in ack.reason and 0.30 - 1e-9 <= took <= 0.30 + 2 * LOAD_S + 1e-9
     longs = [m for _, m in v.of("COMMAND_LONG")]
     assert [m.command for m in longs] == [400, 400] and [m.confirmation for m in longs] == [0, 1]
     assert (longs[0].target_system, longs[0].target_component, longs[0].param1) == (1, 1, 1.0)
@@ -259,7 +330,8 @@ def test_command_times_out_with_result_none(fake: Any) -> None:
 
 
 def test_command_times_out_when_the_server_stops(served: Any) -> None:
-    s = served((Placement(),), command_timeout_s=0.15, command_retries=2)
+    # a server thread answers within milliseconds; 3 tries × 0.25 s give a loaded machine 0.75 s
+    s = served((Placement(),), command_timeout_s=0.25, command_retries=3)
     s.start()
     s.wait_heard()
     assert s.link.arm(0).result is Result.ACCEPTED
@@ -325,32 +397,117 @@ def _q(roll: float) -> tuple[float, float, float, float]:
     return (math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0)
 
 
-def test_mavlink_attitude_stream_at_20_hz_until_stopped(fake: Any) -> None:
-    link, v = fake
-    v.heartbeat()
-    link.advance(0.05)
+PERIOD_S = 0.05  # the links' default stream_hz = 20
+
+
+def _on_the_grid(stamps_ms: list[int], late_s: float) -> None:
+    """Setpoint k was sent no earlier than k periods after the first and at most ``late_s`` after
+    that (time_boot_ms is the link clock truncated to ms: ±1 ms)."""
+    for k, st in enumerate(stamps_ms):
+        lag = st - stamps_ms[0] - 1000 * PERIOD_S * k
+        assert -1 <= lag <= 1000 * late_s + 1, (k, lag, stamps_ms)
+
+
+def test_mavlink_attitude_stream_at_20_hz_until_stopped(fake_on_clock: Any) -> None:
+    """The stream's period on the clock that drives it (the link's), with every wait of the link's
+    loop woken up to LOAD_S late: the period stays 50 ms, each setpoint at most one wake-up late."""
+    link, v, clock = fake_on_clock
+    _hear(link, v)
+    clock.max_latency_s = LOAD_S
     link.set_attitude_target(0, _q(0.2), 0.6)
     link.advance(1.0)
     sp = v.of("SET_ATTITUDE_TARGET")
-    assert 20 <= len(sp) <= 22  # the first at once, then every 50 ms
     stamps = [m.time_boot_ms for _, m in sp]  # the link's clock when each was sent
+    # the first at once, then one per 50 ms of link time: 20 more in 1.0 s (the 20th due at the very
+    # end, sent if the loop's last pass is not earlier than the end, which it never is)
+    assert len(sp) in (20, 21)
+    _on_the_grid(stamps, LOAD_S)  # no drift: the period is 50 ms, not 50 ms + the latency
     gaps = [b - a for a, b in itertools.pairwise(stamps)]
-    assert max(gaps) <= 70 and abs(sum(gaps) / len(gaps) - 50) < 3
+    assert max(gaps) <= 1000 * (PERIOD_S + LOAD_S) + 1  # PX4's offboard timeout (0.5 s) is far
     m = sp[-1][1]
     assert (m.target_system, m.target_component) == (1, 1) and abs(m.thrust - 0.6) < 1e-6
     assert abs(m.q[1] - math.sin(0.1)) < 1e-6 and m.type_mask & 0b111 == 0b111  # attitude + thrust only
     # a new setpoint replaces the old one in the stream, which also runs while a command waits
     link.set_attitude_target(0, _q(-0.2), 0.5)
     n0 = len(v.of("SET_ATTITUDE_TARGET"))
-    assert link.arm(0).timed_out  # 2 × 0.15 s with no ACK
+    assert link.arm(0).timed_out  # 2 × 0.15 s with no ACK, each try ending ≤ LOAD_S late
     sp = v.of("SET_ATTITUDE_TARGET")[n0 - 1:]
-    assert len(sp) >= 5 and all(abs(m.q[1] + math.sin(0.1)) < 1e-6 for _, m in sp)
+    # the new one at once, then one per 50 ms over the [0.30, 0.34] s the command waited: 6 more
+    assert len(sp) == 7 and all(abs(m.q[1] + math.sin(0.1)) < 1e-6 for _, m in sp)
+    _on_the_grid([m.time_boot_ms for _, m in sp], LOAD_S)
     assert link.streaming(0)
     link.stop_stream(0)
     assert not link.streaming(0)
     n1 = len(v.of("SET_ATTITUDE_TARGET"))
     link.advance(0.4)
     assert len(v.of("SET_ATTITUDE_TARGET")) == n1  # stopped
+
+
+def test_mavlink_stream_on_the_machine_clock_sends_each_setpoint_when_due(
+        fake: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The stream on the real clock, whatever the load: what the OS's wake-ups cannot change. Every
+    pass of the link's loop is recorded (its link time, the setpoints it sent) with every wait it
+    asked of select; the stream as documented is replayed on those passes."""
+    link, v = fake
+    _hear(link, v)
+    passes: list[tuple[float, int]] = []  # (link time of a pass of the sending loop, setpoints sent)
+    waits: list[tuple[int, float]] = []  # (index of the pass that asked, seconds asked of select)
+    sent = [0]
+    send0, stream0 = link._send_attitude, link._stream
+
+    def send(i: int, q: Any, thrust: float) -> None:
+        sent[0] += 1
+        send0(i, q, thrust)
+
+    def stream(now: float) -> None:
+        before = sent[0]
+        stream0(now)
+        passes.append((now, sent[0] - before))
+
+    def spy_select(r: list[int], w: list[int], x: list[int], timeout: float) -> Any:
+        waits.append((len(passes) - 1, timeout))
+        return select.select(r, w, x, timeout)
+
+    link._send_attitude = send  # type: ignore[method-assign]
+    link._stream = stream  # type: ignore[method-assign]
+    monkeypatch.setattr(link_module, "select", SimpleNamespace(select=spy_select))
+    t_a = link.time_s
+    link.set_attitude_target(0, _q(0.2), 0.6)
+    t_b = link.time_s
+    due = link._sp_next[0]
+    assert t_a + PERIOD_S <= due <= t_b + PERIOD_S  # the first re-send is due a period after it was given
+    passes.clear()
+    waits.clear()
+    link.advance(1.0)
+    t_end = link.time_s
+    # the documented stream replayed: a setpoint is due a period after the previous one was due (or
+    # after it was sent, if that was a whole period late: a stall never bursts); a pass sends
+    # exactly when one is due
+    due_after: list[float] = []
+    late: list[float] = []
+    for now, k in passes:
+        assert k == (1 if now >= due else 0), (now, due)
+        if k:
+            late.append(now - due)
+            due = due + PERIOD_S if due + PERIOD_S > now else now + PERIOD_S
+        due_after.append(due)
+    # the loop never sleeps past the next setpoint due (time_scale 1: link s = wall s)
+    for j, timeout in waits:
+        assert passes[j][0] + timeout <= due_after[j] + 1e-9, (j, timeout)
+    # every setpoint sent reached the vehicle, stamped with the link clock of the pass that sent it
+    got = [m.time_boot_ms for _, m in v.of("SET_ATTITUDE_TARGET")][1:]  # after the one sent at once
+    sending = [j for j, (_, k) in enumerate(passes) if k]
+    assert len(got) == len(sending) >= 2
+    for st, j in zip(got, sending, strict=True):
+        nxt = passes[j + 1][0] if j + 1 < len(passes) else t_end
+        assert int(passes[j][0] * 1000) <= st <= int(nxt * 1000)
+    # hence no setpoint comes later than a period after the previous one + how late the loop's
+    # wake-up was (the OS's share, measured)
+    when = [passes[j][0] for j in sending]
+    for (a, b), lat in zip(itertools.pairwise(when), late[1:], strict=True):
+        assert b - a <= PERIOD_S + lat + 1e-9
+    print(f"{len(got)} re-sends in {t_end - t_b:.3f} s of link time; wake-ups up to "
+          f"{1000 * max(late):.2f} ms late")
 
 
 def test_in_process_attitude_stream_at_20_hz_until_stopped() -> None:
@@ -393,7 +550,8 @@ def test_both_links_refuse_bad_setpoints_alike(make: str, fake: Any) -> None:
 def test_signed_server_answers_only_a_link_with_its_key(link_key: bytes | None, accepted: bool) -> None:
     key = bytes(range(32))
     base = free_port_block(2)
-    link = MavlinkLink(1, ports=(base,), command_timeout_s=0.15, command_retries=2, signing_key=link_key)
+    # 3 tries × 0.25 s: a server thread's ACK is not missed on a loaded machine
+    link = MavlinkLink(1, ports=(base,), command_timeout_s=0.25, command_retries=3, signing_key=link_key)
     try:
         srv = SimServer(ServerConfig(world=WorldConfig(n_vehicles=1), port=base, local_port=base + 1,
                                      signing_key=key))

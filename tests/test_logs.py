@@ -125,8 +125,9 @@ def test_ctrl_c_on_the_command_leaves_readable_logs(tmp_path: Path) -> None:
     assert s["status"] == "interrupted" and s["complete"] is False and s["error"] == "interrupted (Ctrl-C)"
     assert 50.0 <= s["sim_time_s"] < 434.0 and s["formation_time_s"] > 10.0
     with (out / "log.csv").open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    assert tuple(rows[0]) == CSV_COLUMNS and all(len(r) == len(CSV_COLUMNS) for r in rows)
+        header, *cells = list(csv.reader(fh))  # plain reader: DictReader would pad a short row
+    assert tuple(header) == CSV_COLUMNS and all(len(r) == len(CSV_COLUMNS) for r in cells)
+    rows = [dict(zip(header, r, strict=True)) for r in cells]
     assert float(rows[-1]["time_s"]) == pytest.approx(s["sim_time_s"], abs=0.25)
     for i in range(2):
         mlog = mavutil.mavlink_connection(str(out / f"vehicle{i}.tlog"))
@@ -167,8 +168,9 @@ def _sim_time(summary: Path) -> float:
 
 def _assert_readable_logs(out: Path, n: int) -> None:
     with (out / "log.csv").open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    assert tuple(rows[0]) == CSV_COLUMNS and all(len(r) == len(CSV_COLUMNS) for r in rows)
+        header, *cells = list(csv.reader(fh))  # plain reader: DictReader would pad a short row
+    assert tuple(header) == CSV_COLUMNS and all(len(r) == len(CSV_COLUMNS) for r in cells)
+    rows = [dict(zip(header, r, strict=True)) for r in cells]
     s = json.loads((out / "summary.json").read_text())
     assert float(rows[-1]["time_s"]) == pytest.approx(s["sim_time_s"], abs=0.25)
     for i in range(n):

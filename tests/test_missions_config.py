@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import replace_once
 
 from guidance.kinematic import Scheme, TauIntegrator
 from missions import cli
@@ -128,8 +129,7 @@ def test_minimal_mission_defaults(tmp_path):
     ],
 )
 def test_errors_name_file_key_and_reason(tmp_path, old, new, key, reason):
-    assert old in MINIMAL
-    path = _write(tmp_path, MINIMAL.replace(old, new, 1))
+    path = _write(tmp_path, replace_once(MINIMAL, old, new))
     with pytest.raises(MissionConfigError) as info:
         load_mission(path)
     err = info.value
@@ -139,7 +139,8 @@ def test_errors_name_file_key_and_reason(tmp_path, old, new, key, reason):
 
 
 def test_inconsistent_delta_is_refused(tmp_path):
-    bad = MINIMAL.replace(
+    bad = replace_once(
+        MINIMAL,
         'kind = "uniform"\ncoordinate = 2\nspan = 6.0',
         'kind = "matrices"\n'
         "delta1 = [[0, 1, 2], [-1, 0, 1], [-2, -1, 0]]\n"
@@ -149,18 +150,18 @@ def test_inconsistent_delta_is_refused(tmp_path):
         load_mission(_write(tmp_path, bad))
     assert info.value.key == "phase[0].formation.delta2"
     assert "Δ inconsistent" in info.value.reason and "(4c)" in info.value.reason
-    ok = bad.replace("[-1, 0, 5], [-2, -5, 0]", "[-1, 0, 1], [-2, -1, 0]")
+    ok = replace_once(bad, "[-1, 0, 5], [-2, -5, 0]", "[-1, 0, 1], [-2, -1, 0]")
     cfg = load_mission(_write(tmp_path, ok, "ok.toml"))
     assert cfg.phases[0].formation_kind is FormationKind.MATRICES
 
 
 def test_glyph_count_must_match_the_team(tmp_path):
-    bad = MINIMAL.replace('kind = "uniform"\ncoordinate = 2\nspan = 6.0',
-                          'kind = "glyph"\nrows = ["##", "#."]\nspacing = [1.0, 1.0]')
+    bad = replace_once(MINIMAL, 'kind = "uniform"\ncoordinate = 2\nspan = 6.0',
+                       'kind = "glyph"\nrows = ["##", "#."]\nspacing = [1.0, 1.0]')
     cfg = load_mission(_write(tmp_path, bad))
     assert cfg.phases[0].formation.n == 3
     with pytest.raises(MissionConfigError, match=r"phase\[0\]\.formation\.rows: the glyph has 4"):
-        load_mission(_write(tmp_path, bad.replace('"#."', '"##"'), "b.toml"))
+        load_mission(_write(tmp_path, replace_once(bad, '"#."', '"##"'), "b.toml"))
 
 
 def test_syntax_error_and_missing_file(tmp_path):
@@ -173,7 +174,7 @@ def test_syntax_error_and_missing_file(tmp_path):
 
 
 def test_cli_refuses_a_bad_mission_before_running(tmp_path, capsys):
-    path = _write(tmp_path, MINIMAL.replace("vc = 10.0", "vc = -1.0"))
+    path = _write(tmp_path, replace_once(MINIMAL, "vc = 10.0", "vc = -1.0"))
     assert cli.main(["kinematic", str(path), "--json", str(tmp_path / "out.json")]) == 1
     err = capsys.readouterr().err
     assert f"{path}: gains.vc: must be > 0" in err
@@ -201,7 +202,8 @@ def test_toml_files_are_plain_toml():
 
 
 def test_non_finite_delta_names_the_matrix(tmp_path):
-    bad = MINIMAL.replace(
+    bad = replace_once(
+        MINIMAL,
         'kind = "uniform"\ncoordinate = 2\nspan = 6.0',
         'kind = "matrices"\n'
         "delta1 = [[0, nan, 0], [0, 0, 0], [0, 0, 0]]\n"
@@ -214,7 +216,7 @@ def test_non_finite_delta_names_the_matrix(tmp_path):
 
 
 def test_a_run_too_large_to_record_is_refused_before_running(tmp_path, capsys):
-    path = _write(tmp_path, MINIMAL.replace("[gains]", "[guidance]\ndt = 1e-9\n\n[gains]"))
+    path = _write(tmp_path, replace_once(MINIMAL, "[gains]", "[guidance]\ndt = 1e-9\n\n[gains]"))
     with pytest.raises(MissionConfigError) as info:
         load_mission(path)
     assert info.value.key == "guidance.dt" and "GB" in info.value.reason

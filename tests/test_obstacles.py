@@ -9,8 +9,6 @@ import pytest
 from guidance.errors import GuidanceTypeError, NonFiniteError, ParameterError, ShapeError
 from guidance.obstacles import Box, Sphere, VerticalCylinder, min_signed_distance, signed_distances
 
-RNG = np.random.default_rng(7)
-
 
 def _grid2(n: int) -> tuple[np.ndarray, np.ndarray]:
     u, v = np.meshgrid(np.linspace(0.0, 1.0, n), np.linspace(0.0, 1.0, n), indexing="ij")
@@ -87,6 +85,13 @@ def test_cylinder_known_values():
 
 @pytest.mark.parametrize("shape", ["box", "cylinder", "sphere"])
 def test_signed_distance_matches_brute_force(shape):
+    # a generator per test (not one per module): the draws must not depend on which tests ran
+    # before, in this process or another xdist worker
+    rng = np.random.default_rng(7)
+    # res >= the boundary sampling's covering radius: box 121² per face, largest cells 0.067 ×
+    # 0.033 m (half-diagonal 0.037); cylinder 241 × 241 side and 120 × 241 caps (0.078 × 0.025 m,
+    # 0.041); sphere 60 000 random points on 78.5 m² (mean spacing 0.036 m, largest gap ≈ 0.07).
+    # Measured largest excess over seeds 0-5: 0.023, 0.022, 0.032
     if shape == "box":
         lo, hi = (-3.0, -1.0, 0.0), (5.0, 2.0, 4.0)
         ob, boundary, res = Box(lo, hi), _box_boundary(lo, hi), 0.06
@@ -95,11 +100,11 @@ def test_signed_distance_matches_brute_force(shape):
         boundary, res = _cylinder_boundary((1.0, -2.0), 3.0, -1.0, 5.0), 0.08
     else:
         ob = Sphere((0.5, 0.0, -1.0), 2.5)
-        z = RNG.normal(size=(60_000, 3))
+        z = rng.normal(size=(60_000, 3))
         boundary = np.asarray(ob.center) + 2.5 * z / np.linalg.norm(z, axis=1, keepdims=True)
         res = 0.15
     lo, hi = ob.bounds
-    pts = np.vstack([RNG.uniform(lo - 4.0, hi + 4.0, size=(150, 3)), RNG.uniform(lo, hi, size=(50, 3))])
+    pts = np.vstack([rng.uniform(lo - 4.0, hi + 4.0, size=(150, 3)), rng.uniform(lo, hi, size=(50, 3))])
     sd = ob.signed_distance(pts)
     brute = _brute(boundary, pts)
     assert sd.shape == (200,)
@@ -122,7 +127,7 @@ def test_signed_distance_is_1_lipschitz_and_zero_on_the_boundary():
     ob = Box((0, 0, 0), (10, 20, 30))
     bd = _box_boundary(ob.lo, ob.hi, 11)
     assert np.allclose(ob.signed_distance(bd), 0.0)
-    p, q = RNG.uniform(-20, 40, (2, 2000, 3))
+    p, q = np.random.default_rng(8).uniform(-20, 40, (2, 2000, 3))
     lip = np.abs(ob.signed_distance(p) - ob.signed_distance(q)) / np.linalg.norm(p - q, axis=1)
     assert lip.max() <= 1.0 + 1e-12
 
@@ -156,7 +161,7 @@ def test_bounds_are_the_tight_box_of_the_inflated_shape(shape):
                 # each face of the bounding box touches the inflated shape, and just past it is outside
                 assert o.signed_distance(p[None])[0] == pytest.approx(0.0, abs=1e-12), (d, axis)
                 assert o.signed_distance(q[None])[0] == pytest.approx(0.01, abs=1e-12), (d, axis)
-        inside = RNG.uniform(lo - 3.0, hi + 3.0, size=(4000, 3))
+        inside = np.random.default_rng(9).uniform(lo - 3.0, hi + 3.0, size=(4000, 3))
         inside = inside[o.signed_distance(inside) <= 0]
         assert inside.size and np.all((inside >= lo) & (inside <= hi))
 

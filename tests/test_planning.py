@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.interpolate import CubicSpline
 
 from guidance.curves import AppendixACurve, Circle, HermiteCurve
 from guidance.errors import GuidanceTypeError, ParameterError
@@ -32,6 +33,24 @@ def cfg():
 def planned(cfg):
     st = replace(cfg.settings, **FAST)
     return plan_surface(cfg.build_reference(), cfg.build_formation(), cfg.obstacles, st)
+
+
+def _interpolation_bound(prof, t, center):
+    """Pointwise bound on ``|prof(t) - center|`` from the knots alone.
+
+    A cubic spline is linear in its knot values and reproduces constants: ``prof(t) - center =
+    Σ_i (y_i - center) ℓ_i(t)`` with ``ℓ_i`` the cardinal splines of the same knots and end
+    conditions (the spline through the unit vector e_i), so ``|prof(t) - center| <= Σ_i |y_i -
+    center| |ℓ_i(t)|``. The ``ℓ_i`` come from scipy's CubicSpline on unit data, not from the
+    profile's own coefficients."""
+    x, y = prof.knots, prof.values
+    if prof.periodic:  # the last knot repeats the first
+        eye = np.eye(x.size - 1)
+        basis, vals = np.vstack([eye, eye[:1]]), y[:-1]
+    else:
+        basis, vals = np.eye(x.size), y
+    card = CubicSpline(x, basis, bc_type="periodic" if prof.periodic else "not-a-knot")(t)
+    return np.abs(card) @ np.abs(vals - center)
 
 
 def _dense(surface, obstacles, n_r, n_f):
@@ -80,8 +99,15 @@ def test_scale_bounds_and_profiles_are_c2(cfg, planned):
     assert kmin >= st.k_min
     t = np.linspace(a, b, 20_001)
     assert planned.scale(t).min() >= st.k_min
-    assert np.abs(planned.rotation(t)).max() <= st.beta_max * 1.3  # knots within ±β_max
+    # β_max (like k_max) bounds the knots, i.e. the cross-section problem's (k, β); between knots
+    # the C² spline can overshoot them, by at most its interpolation bound (no "× 1.3" guess):
+    # here max|β| = 19.23° against knots of at most 18.86° and a bound of 19.23° (tight where the
+    # neighbouring knots share a sign); |k - 1| reaches 0.677 against a bound of 1.068. The bound
+    # and the profile are two evaluations of the same ~40-term sums of O(1) numbers: 1e-12
     assert all(abs(kn.beta) <= st.beta_max + 1e-12 for kn in planned.knots)
+    assert all(st.k_lo - 1e-12 <= kn.k <= st.k_max + 1e-12 for kn in planned.knots if kn.kind != "anchor")
+    assert np.all(np.abs(planned.rotation(t)) <= _interpolation_bound(planned.rotation, t, 0.0) + 1e-12)
+    assert np.all(np.abs(planned.scale(t) - 1.0) <= _interpolation_bound(planned.scale, t, 1.0) + 1e-12)
     for prof in (planned.scale, planned.rotation):
         inner = prof.knots[1:-1]
         inner = inner[(inner > a) & (inner < b)]
@@ -194,6 +220,8 @@ def test_closed_reference_gets_periodic_profiles():
     tr = np.linspace(a, b, 6000)
     tf = np.linspace(*res.surface.domain_f, 200, endpoint=False)
     assert surface_clearance(res.surface, obs, tr, tf).min() >= st.d_safe
+    for prof, center in ((res.rotation, 0.0), (res.scale, 1.0)):  # see test_scale_bounds_...
+        assert np.all(np.abs(prof(tr) - center) <= _interpolation_bound(prof, tr, center) + 1e-12)
     # the surface closes: same points at τr and τr + period
     g = np.stack([np.full(5, a + 10.0), np.linspace(0, 1500, 5)], axis=1)
     g2 = g + np.array([res.surface.period_r, 0.0])

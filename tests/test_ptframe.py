@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from helpers import appendix_a_point, polygon_length
 from scipy.integrate import solve_ivp
 
 from guidance.curves import AppendixACurve, C2Profile, Circle, HermiteCurve, Line
@@ -302,11 +303,19 @@ def test_surface_formula_eq35():
 
 def test_appendix_surfaces_ranges(surf_a, surf_b):
     assert surf_a.closed_r and surf_a.closed_f
-    assert surf_a.period_r == pytest.approx(28496.37461169185, rel=1e-12)
+    # eq. (42): Γ_i = 10 d_{i+1,i}, so a fitted curve's parameter range is 10 × its polygon's
+    # length: the closed 100-gon of Appendix A's printed formula (≈ 28496.37), the open 9-point
+    # polygon of Appendix B's printed table (≈ 23617.98), the 80 + 20 + 80 + 20 m rectangle (2000);
+    # summed in math.fsum from the paper's numbers (no fit): rel=1e-12 covers the round-off
+    ring = [appendix_a_point(2 * np.pi * i / 100) for i in range(100)]
+    assert surf_a.period_r == pytest.approx(10.0 * polygon_length(ring, closed=True), rel=1e-12)
     assert surf_a.domain_f == (0.0, 2000.0)
     assert surf_a.holonomy == 0.0  # planar reference
     assert not surf_b.closed_r and surf_b.closed_f
-    assert surf_b.domain_r[0] == 0.0 and surf_b.domain_r[1] == pytest.approx(23617.9840768964)
+    table_b = [(280, 80, 100), (440, -40, 100), (800, 80, 100), (910, 180, 140), (1000, 560, 140),
+               (880, 880, 100), (440, 880, 100), (320, 720, 100), (240, 480, 80)]
+    assert surf_b.domain_r[0] == 0.0
+    assert surf_b.domain_r[1] == pytest.approx(10.0 * polygon_length(table_b, closed=False), rel=1e-12)
     # formation "obtained by fitting a circle": Γ = 10 × the chords of the 100-gon of radius 30
     assert surf_b.domain_f == pytest.approx((0.0, 10 * 100 * 60 * np.sin(np.pi / 100)))
     # Appendix A: N2 = ±z, the rectangle's 80 m side lies horizontally along N1

@@ -11,15 +11,29 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import replace_once
 from pymavlink import mavutil
 
+from autopilot import LateralParams
 from missions.client import Stage
 from missions.config import FieldKind
 from missions.flight_config import load_flight, resolve_mission
 from missions.logs import CSV_COLUMNS, SUMMARY_KEYS, RunStatus
 from missions.runner import Progress, Runner, RunnerError, fly, make_link, parse_endpoint
+from sim.vehicle import VehicleParams
 
 N, DURATION = 3, 60.0
+# The flight is deterministic on one install (the seed drives turbulence only, and there is none);
+# another install moves it by round-off in the closed loop, a far smaller disturbance than a steady
+# 1 m/s wind or light turbulence. Measured over those (the calm run; 1 m/s from N, E, S, W;
+# MIL-F-8785C at 3 m/s, severity 1, seeds 1-3; this mission, numpy 2.4.6, scipy 1.17.1, JSBSim 1.3.3):
+#   avg_es 3.40-7.45 m, avg_ec1 1.99-3.55, max bank 26.8-31.4°, min airspeed 12.3-12.9 m/s,
+#   min distance 13.6-15.0 m, formation start 34.2-34.7 s.
+# The calm run is well conditioned (a steady 1e-9, 1e-6 or 1e-3 m/s wind moves avg_es by < 1e-3 m),
+# and is held to docs/missions.md's figures (DNGVF 3.41 m / 2.09) within half those ranges (GVF's
+# 27.4 / 27.5 are far outside).
+AVG_ES_M, AVG_ES_TOL = 3.41, 2.0
+AVG_EC1, AVG_EC1_TOL = 2.09, 0.8
 
 
 @pytest.fixture(scope="module")
@@ -45,6 +59,11 @@ def test_files_and_progress(run_dir: tuple[Path, list[Progress]]) -> None:
 
 def test_tlog_parses_with_pymavlink(run_dir: tuple[Path, list[Progress]]) -> None:
     out, _ = run_dir
+    summary = json.loads((out / "summary.json").read_text())
+    rows: dict[str, list[str]] = {}
+    with (out / "log.csv").open(newline="") as fh:
+        for r in csv.DictReader(fh):
+            rows.setdefault(r["vehicle"], []).append(r["time_s"])
     for i in range(N):
         mlog = mavutil.mavlink_connection(str(out / f"vehicle{i}.tlog"))
         kinds: dict[str, int] = {}
@@ -63,9 +82,12 @@ def test_tlog_parses_with_pymavlink(run_dir: tuple[Path, list[Progress]]) -> Non
             assert kinds.get(k, 0) > 0, k
         assert names == {"es", "ec1", "ec2", "tau1", "tau2"}
         assert all(b >= a for a, b in itertools.pairwise(stamps))
+        # the tlog's clock is the run's: link time 0 (the first sample) to the end, µs stamps
         span = stamps[-1] - stamps[0]
-        assert 90 < span < 110  # ≈ 30 s climb + transition + 60 s formation, µs timestamps as seconds
-        assert kinds["GLOBAL_POSITION_INT"] == pytest.approx(span * 5, rel=0.05)  # 5 Hz
+        assert span == pytest.approx(summary["sim_time_s"], abs=1e-3)
+        # one GLOBAL_POSITION_INT per log row, rows at 5 Hz of sim time: span · 5 + 1 instants
+        assert kinds["GLOBAL_POSITION_INT"] == len(rows[str(i)])
+        assert len(set(rows[str(i)])) == round(span * 5) + 1
 
 
 def test_csv_columns_and_rows(run_dir: tuple[Path, list[Progress]]) -> None:
@@ -95,16 +117,28 @@ def test_summary_keys_and_metrics(run_dir: tuple[Path, list[Progress]]) -> None:
     assert s["field"] == "dngvf" and s["vehicles"] == N and s["seed"] == 0 and s["link"] == "in-process"
     assert {"numpy", "jsbsim", "pymavlink", "python"} <= set(s["packages"])
     assert s["sim_time_s"] == pytest.approx(s["formation_start_s"] + DURATION)
-    assert 25 < s["formation_start_s"] < 45
+    # a take-off climbs no faster than MPC_TKO_SPEED = 3 m/s (80 m), then the transition and 1.5 s of
+    # setpoints before OFFBOARD; the transition takes ≈ 5 s (measured 34.2-34.7 s in all, above)
+    assert 80.0 / 3.0 + 1.5 < s["formation_start_s"] < 40.0
+    assert s["tau_substep_limit_hits"] == 0  # the consensus bound never asks more than the 400 allowed
     assert s["wall_time_s"] > 0 and s["real_time_factor"] == pytest.approx(s["sim_time_s"] / s["wall_time_s"],
                                                                             rel=0.05)
     m = s["metrics"]
     assert m["window_s"] == pytest.approx([50.0, 60.0])
     for k in ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min_distance_m"):
         assert isinstance(m[k], float) and math.isfinite(m[k]), k
-    assert 0 <= m["avg_es"] < 20 and 0 <= m["avg_ec1"] < 20 and 0 <= m["avg_ec2"] < 1
-    assert 0 < m["max_bank_deg"] <= 60 and 10.5 < m["min_airspeed_m_s"] < 20
-    assert 1.0 < m["min_distance_m"] <= 15.0  # on the ground they stand 15 m apart
+    assert m["avg_es"] == pytest.approx(AVG_ES_M, abs=AVG_ES_TOL)
+    assert m["avg_ec1"] == pytest.approx(AVG_EC1, abs=AVG_EC1_TOL)
+    # e_c2 decays to the round-off of τ2 (≈ 1e3 · 2e-16 per difference; 0 or 7.6e-14 measured)
+    assert 0 <= m["avg_ec2"] < 1e-9
+    lat, tecs = LateralParams(), VehicleParams().tecs
+    # the roll setpoint is clipped at FW_R_LIM = 40°, the roll loop (0.4 s) overshoots it by < 5°;
+    # joining the formation from the ground grid needs turns (measured 26.8-31.4°)
+    assert 20.0 < m["max_bank_deg"] <= lat.fw_r_lim + 5.0
+    # above the stall speed, at or below cruise (TECS trims to 15 m/s; measured 12.3-12.9 m/s)
+    assert tecs.airspeed.fw_airspd_stall < m["min_airspeed_m_s"] < tecs.airspeed.fw_airspd_trim
+    # on the ground they stand 15 m apart, the least distance can only be smaller (measured 13.6-15.0)
+    assert 12.0 < m["min_distance_m"] <= 15.0
     assert s["mission_config"]["team"]["vehicles"] == N
 
 
@@ -125,8 +159,8 @@ def test_csv_reproduces_the_summary_averages(run_dir: tuple[Path, list[Progress]
         y = [sum(abs(float(r[col])) for r in ticks[k]) / N for k in t]
         return sum(0.5 * (t[i + 1] - t[i]) * (y[i + 1] + y[i]) for i in range(len(t) - 1)) / (t[-1] - t[0])
 
-    # the CSV keeps e_c's significant digits: under DNGVF e_c2 decays to round-off (≈ 1e-13)
-    assert 0 < m["avg_ec2"] < 1e-9
+    # the CSV keeps e_c's significant digits: under DNGVF e_c2 decays to round-off (≈ 1e-13, or 0)
+    assert 0 <= m["avg_ec2"] < 1e-9
     assert avg("ec2") == pytest.approx(m["avg_ec2"], rel=1e-6, abs=0.0)
     assert avg("ec1") == pytest.approx(m["avg_ec1"], rel=1e-6, abs=0.0)
     assert avg("es_m") == pytest.approx(m["avg_es"], rel=1e-4)  # es_m: 0.1 mm
@@ -177,8 +211,25 @@ def test_same_command_over_mavlink_to_dngvf_sim(tmp_path: Path) -> None:
     s = json.loads((out / "summary.json").read_text())
     assert s["complete"] and s["link"] == f"udp://127.0.0.1:{base}" and s["vehicles"] == 2
     assert s["metrics"]["window_s"] is not None and math.isfinite(s["metrics"]["avg_es"])
+    assert s["dropped"] == []  # neither vehicle left OFFBOARD: the setpoint stream kept them in it
+    # What holds whatever the load (how many ticks fit into the 20 s depends on how fast this
+    # machine computes them at 8× real time, which is bench/'s business), on the link's clock (log
+    # time_s, ms; events.log stamps, 10 ms): every tick has both vehicles in OFFBOARD fixed-wing
+    # flight; ticks are at least a guidance period (0.2 s) apart, never faster, the first a period
+    # after the formation phase began (the OFFBOARD event), the last at its end, 20 s later.
     with (out / "log.csv").open(newline="") as fh:
-        assert sum(1 for r in csv.DictReader(fh) if r["t_formation_s"]) > 2 * 80
+        form = [r for r in csv.DictReader(fh) if r["t_formation_s"]]
+    by_t: dict[float, list[dict[str, str]]] = {}
+    for r in form:
+        by_t.setdefault(float(r["time_s"]), []).append(r)
+    t = sorted(by_t)
+    assert all(sorted(r["vehicle"] for r in by_t[k]) == ["0", "1"] for k in t)
+    assert all(r["mode"] == "OFFBOARD" and r["vtol_state"] == "FW" for r in form)
+    began = [float(line[1:line.index("]")]) for line in (out / "events.log").read_text().splitlines()
+             if "] offboard:" in line]
+    assert len(began) == 1
+    assert all(b - a >= 0.2 - 1e-3 for a, b in itertools.pairwise(t)) and len(t) <= 20 * 5
+    assert t[0] >= began[0] + 0.2 - 0.006 and t[-1] >= began[0] + 20.0 - 0.006
     mlog = mavutil.mavlink_connection(str(out / "vehicle1.tlog"))
     assert mlog.recv_match(type="NAMED_VALUE_FLOAT") is not None
 
@@ -193,7 +244,7 @@ def test_no_server_on_the_endpoint_names_it_and_the_wait(tmp_path: Path,
     t0 = time.monotonic()
     assert main(["run", "sitl_8vtol", "--out", str(out), "--vehicles", "3", "--duration", "20", "--quiet",
                  "--endpoint", f"udp://127.0.0.1:{base}", "--connect-timeout", "1.5"]) == 3
-    assert time.monotonic() - t0 < 10.0  # the short timeout, not the default 30 s
+    assert time.monotonic() - t0 < 30.0  # the short timeout: a wait of the default 30 s lasts 30 s at least
     why = (f"mission ended at stage connect: no HEARTBEAT from any vehicle on "
            f"udp://127.0.0.1:{base}-{base + 2} within 1.5 s")
     s = json.loads((out / "summary.json").read_text())
@@ -223,7 +274,7 @@ def test_endpoint_ports_are_port_plus_i_for_any_team_size(tmp_path: Path) -> Non
     with pytest.raises(RunnerError, match=r"port 65530 leaves no room for 12 vehicles"):
         endpoint_ports(65530, 12)
     # twelve vehicles: --endpoint and `dngvf sim --vehicles 12 --port BASE --local-port BASE+12` agree
-    text = resolve_mission("sitl_8vtol").read_text().replace("vehicles = 8", "vehicles = 12")
+    text = replace_once(resolve_mission("sitl_8vtol").read_text(), "vehicles = 8", "vehicles = 12")
     (tmp_path / "m12.toml").write_text(text)
     m = load_flight(tmp_path / "m12.toml")
     base = free_port_block(24)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import replace_once
 
 from missions.cli import main
 from missions.config import FieldKind, GraphKind
@@ -153,7 +154,7 @@ def test_overrides_are_validated() -> None:
 
 
 def test_cli_refuses_a_bad_file_before_flying(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    p = _write(tmp_path, MINIMAL.replace("vc = 15.0", "vc = -1.0"))
+    p = _write(tmp_path, replace_once(MINIMAL, "vc = 15.0", "vc = -1.0"))
     out = tmp_path / "run"
     assert main(["run", str(p), "--out", str(out), "--quiet"]) == 1
     err = capsys.readouterr().err

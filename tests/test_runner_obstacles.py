@@ -4,14 +4,16 @@ refused with file, key and reason; a plan that is not clear is never flown."""
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import replace_once
 
-from guidance.obstacles import Box, Sphere, VerticalCylinder
+from guidance.obstacles import Box, Sphere, VerticalCylinder, signed_distances
 from guidance.planning import surface_clearance
 from missions.cli import main
 from missions.compare import draw_obstacles_3d, draw_obstacles_top, format_table, load_run, write_plots
@@ -83,14 +85,31 @@ def test_gap_mission_loads_and_plans_the_strip_it_flies() -> None:
     assert parse_flight(d).to_dict() == d  # the summary's copy reads back, obstacles included
 
 
-def test_flight_clears_every_obstacle(summary: dict) -> None:
+def test_flight_clears_every_obstacle(run_dir: Path, summary: dict) -> None:
     assert set(SUMMARY_KEYS) <= set(summary) and summary["complete"]
-    assert summary["plan"]["clear"] is True and summary["plan"]["flown_min_clearance_m"] > 8.0
+    d_safe = summary["plan"]["d_safe"]
+    assert summary["plan"]["clear"] is True and summary["plan"]["flown_min_clearance_m"] > d_safe
     m = summary["metrics"]
     per = m["obstacle_distances_m"]
     assert len(per) == N and all(set(d) == OBSTACLES for d in per)
     assert m["min_obstacle_distance_m"] == pytest.approx(min(min(d.values()) for d in per))
     assert m["min_obstacle_distance_m"] > 0, m  # positive under DNGVF
+    # at every guidance tick: the point the field steers each vehicle to, f(τ), is on the planned strip,
+    # which clears every obstacle by d_safe (checked below on a 4× denser grid than the planner's,
+    # whose cells are at most 1.11 m × 0.57 m: any point of the strip is within half a diagonal,
+    # 0.62 m, of a grid point, and the distance is 1-Lipschitz); and the vehicle, ‖e_s‖ from f(τ), is
+    # at least that clearance less ‖e_s‖ away (triangle inequality; CSV rounding 1 cm)
+    mission = load_flight(resolve_mission("gap_8vtol")).with_overrides(vehicles=N, duration_s=DURATION)
+    with (run_dir / "log.csv").open(newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["t_formation_s"]]
+    x = np.array([[float(r[k]) for k in ("x_m", "y_m", "z_m")] for r in rows])
+    tau = np.array([[float(r["tau1"]), float(r["tau2"])] for r in rows])
+    es = np.array([float(r["es_m"]) for r in rows])
+    d_f = signed_distances(mission.obstacles, mission.flown_surface().f(tau)).min(axis=0)
+    d_x = signed_distances(mission.obstacles, x).min(axis=0)
+    assert len(rows) == N * round(DURATION * 5) and d_f.min() >= d_safe - 0.65, d_f.min()
+    assert np.all(d_x >= d_f - es - 0.01), (d_x - d_f + es).min()
+    assert m["min_obstacle_distance_m"] <= d_x.min() + 1e-3  # the summary's covers every sample and chord
     assert m["min_obstacle_vehicle"] in range(N) and math.isfinite(m["min_obstacle_time_s"])
     # the team did pass every obstacle (the planned strip is 24-26 m wide in the 40 m gap; the
     # balloon floats 37 m above the route, 27 m from it)
@@ -190,7 +209,7 @@ def test_planned_closure_must_be_the_flown_one(tmp_path: Path) -> None:
 
 def test_a_plan_that_is_not_clear_is_not_flown(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # a pylon on the reference: no k >= k_min, β can clear it (Remark 5 step 1)
-    on_route = TOWER.replace("[605.0, -43.0]", "[440.0, -40.0]")
+    on_route = replace_once(TOWER, "[605.0, -43.0]", "[440.0, -40.0]")
     p = _write(tmp_path, MINIMAL + PLANNING + "max_iterations = 10\n" + on_route)
     m = load_flight(p)
     out = tmp_path / "run"

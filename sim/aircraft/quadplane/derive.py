@@ -72,7 +72,9 @@ def wing_tables() -> dict[str, list[tuple[float, float]]]:
         ramp = min(1.0, abs(a - edge) / math.radians(15))
         return base + ramp * CN_PLATE * math.sin(a) ** 2
 
-    deg = sorted(set(list(range(-180, -30, 10)) + list(range(-30, 31, 1)) + list(range(40, 181, 10))))
+    deg: list[float] = sorted(
+        set(list(range(-180, -30, 10)) + list(range(-30, 31, 1)) + list(range(40, 181, 10)))
+    )
     deg += [math.degrees(a_stall), math.degrees(a_nstall)]
     alphas = sorted(math.radians(d) for d in deg)
     print(f"a_w={a_w:.3f} a_t={a_t:.3f} S_h={s_h:.4f} deps={deps:.3f} CLa={cla:.3f} CL0={cl0:.3f}")
