@@ -33,6 +33,7 @@ from .mc_control import (
     mix_quad_x,
     thrust_to_attitude,
 )
+from .modes import VtolState
 from .offboard import AttitudeTarget, FwVelocityController
 from .params import (
     FwAirspeedParams,
@@ -44,7 +45,7 @@ from .params import (
     VtolParams,
 )
 from .tecs import Tecs, TecsMode, TecsOutput
-from .vtol import VtolEvent, VtolOutput, VtolState, VtolTransition
+from .vtol import VtolEvent, VtolOutput, VtolTransition
 
 __all__ = [
     "AttitudeTarget",

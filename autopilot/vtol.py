@@ -19,17 +19,8 @@ from typing import NamedTuple
 
 from ._validation import check_dt, finite
 from .errors import AutopilotTypeError, ParameterError
+from .modes import VtolState
 from .params import VtolParams
-
-
-class VtolState(Enum):
-    """MAVLink MAV_VTOL_STATE."""
-
-    UNDEFINED = 0
-    TRANSITION_TO_FW = 1
-    TRANSITION_TO_MC = 2
-    MC = 3
-    FW = 4
 
 
 class VtolEvent(Enum):

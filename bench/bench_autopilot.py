@@ -20,9 +20,9 @@ from autopilot import (
     FwVelocityController,
     McAttitudeControl,
     McPositionControl,
-    VtolState,
     VtolTransition,
 )
+from autopilot.modes import VtolState
 
 N = 8
 DT = 0.02

@@ -42,11 +42,11 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.frames import euler_to_quat
+from autopilot.modes import Mode
 from missions.link import MavlinkLink
 from sim.endpoint import StreamRates
 from sim.ports import free_port_block
 from sim.server import ServerConfig, SimServer
-from sim.vehicle import Mode
 from sim.world import Placement, WorldConfig
 
 N = 8

@@ -13,8 +13,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from missions.config import FieldKind
-from missions.flight_config import load_flight, resolve_mission
+from missions.config.flight import load_flight, resolve_mission
+from missions.config.kinematic import FieldKind
 from missions.runner import fly
 
 

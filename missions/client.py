@@ -32,9 +32,10 @@ from enum import Enum
 import numpy as np
 
 import guidance as g
-from autopilot import FwVelocityController, LateralParams, TecsParams, VtolState, ned_to_enu
+from autopilot import FwVelocityController, LateralParams, TecsParams, ned_to_enu
+from autopilot.modes import LandedState, Mode, VtolState
 from missions.link import Link, LinkAck, Telemetry
-from sim.vehicle import LandedState, Mode, VehicleParams
+from sim.vehicle import VehicleParams
 
 __all__ = [
     "ClientError",

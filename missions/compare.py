@@ -25,8 +25,7 @@ from typing import Any
 import numpy as np
 
 from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
-
-from .flight_config import FlightMission, parse_flight
+from missions.config.flight import FlightMission, parse_flight
 
 __all__ = ["PLOT_NAMES", "CompareError", "OutputExistsError", "RunRecord", "check_outputs",
            "draw_obstacles_3d", "draw_obstacles_top", "format_table", "load_run", "table_rows",

@@ -12,10 +12,8 @@ import numpy as np
 
 import guidance as g
 from guidance.kinematic import Averages, KinematicResult, Phase, run, scatter_positions
-
-from .config import FieldKind, MissionConfig, load_mission
-
-MISSIONS_DIR = Path(__file__).resolve().parent
+from missions.config.kinematic import FieldKind, MissionConfig, load_mission
+from missions.data import MISSIONS_DIR
 
 # Table I of the paper (avg over 150-500 s of ‖e_s‖ [m], |e_c1|, |e_c2|), TAES formation
 PAPER_TABLE_I: dict[FieldKind, tuple[float, float, float]] = {
@@ -36,7 +34,7 @@ class MethodRun:
 
 
 def mission_path(name: str) -> Path:
-    """Path of a bundled mission file (``"ablation-taes"`` -> ``missions/ablation-taes.toml``)."""
+    """Path of a bundled mission file (``"ablation-taes"`` -> ``missions/data/ablation-taes.toml``)."""
     return MISSIONS_DIR / f"{name}.toml"
 
 

@@ -1,4 +1,4 @@
-"""Fly a :class:`~missions.flight_config.FlightMission` over any :class:`~missions.link.Link` and log it.
+"""Fly a :class:`~missions.config.flight.FlightMission` over any :class:`~missions.link.Link` and log it.
 
 The runner builds the client's :class:`~missions.client.MissionPlan` from the mission, wraps the link
 in a recorder that samples telemetry at the log rate while the vehicles climb and transition, and
@@ -22,6 +22,7 @@ from urllib.parse import urlparse
 
 import numpy as np
 
+from autopilot.modes import Mode
 from missions.client import (
     EndAction,
     GuidanceSpec,
@@ -30,10 +31,9 @@ from missions.client import (
     MissionPlan,
     Stage,
 )
-from missions.flight_config import EndKind, FlightMission, PlannedFlight, TurbulenceKind
+from missions.config.flight import EndKind, FlightMission, PlannedFlight, TurbulenceKind
 from missions.link import InProcessLink, Link, LinkAck, MavlinkLink, Telemetry
 from missions.logs import FlightLog, RunStatus, Setpoint, TickSample, prepare_run_dir
-from sim.vehicle import Mode
 from sim.world import Placement, Turbulence, World, WorldConfig
 
 __all__ = ["PlanNotClearError", "Progress", "RunResult", "Runner", "RunnerError", "Terminated",

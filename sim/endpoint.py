@@ -26,15 +26,14 @@ import struct
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
-from enum import Enum
 from types import MappingProxyType
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot import VtolState
+from autopilot.modes import MAV_TYPE_VTOL_STANDARD, Mode, Px4Mode, Result, VtolState, px4_mode_of, sim_mode_of
 from sim.errors import SimError
-from sim.vehicle import FailsafeAction, Mode, Result, VehicleParams, VehicleState
+from sim.vehicle import FailsafeAction, VehicleParams, VehicleState
 from sim.world import World
 
 __all__ = [
@@ -43,14 +42,10 @@ __all__ = [
     "EndpointConfigError",
     "EndpointStats",
     "ParamSpec",
-    "Px4Mode",
     "StreamRates",
     "VehicleEndpoint",
-    "px4_mode_of",
-    "sim_mode_of",
 ]
 
-MAV_TYPE_VTOL_STANDARD = 22  # what PX4 reports for a standard VTOL (MAV_TYPE_VTOL_FIXEDROTOR)
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: force
 _SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 µs since 2015-01-01
 # present, enabled and healthy; the pre-arm-check bit tells clients the vehicle is armable
@@ -70,65 +65,6 @@ class EndpointConfigError(SimError, ValueError):
 
 class EndpointClosedError(RuntimeError):
     """A closed endpoint was polled (its socket is gone): a bug of the caller, not a bad input."""
-
-
-class Px4Mode(Enum):
-    """PX4 flight modes as (main mode, sub mode); HEARTBEAT.custom_mode = main << 16 | sub << 24."""
-
-    MANUAL = (1, 0)
-    ALTCTL = (2, 0)
-    POSCTL = (3, 0)
-    AUTO_READY = (4, 1)
-    AUTO_TAKEOFF = (4, 2)
-    AUTO_LOITER = (4, 3)
-    AUTO_MISSION = (4, 4)
-    AUTO_RTL = (4, 5)
-    AUTO_LAND = (4, 6)
-    AUTO_VTOL_TAKEOFF = (4, 10)
-    ACRO = (5, 0)
-    OFFBOARD = (6, 0)
-    STABILIZED = (7, 0)
-
-    @property
-    def custom_mode(self) -> int:
-        main, sub = self.value
-        return (main << 16) | (sub << 24)
-
-    @classmethod
-    def from_custom_mode(cls, custom_mode: int) -> Px4Mode | None:
-        """Decode HEARTBEAT.custom_mode; None for an encoding PX4 does not use."""
-        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-        return cls.from_main_sub(main, sub)
-
-    @classmethod
-    def from_main_sub(cls, main: int, sub: int) -> Px4Mode | None:
-        if main != 4:
-            sub = 0  # only AUTO has sub modes
-        return _PX4_BY_VALUE.get((main, sub))
-
-
-_PX4_BY_VALUE = {m.value: m for m in Px4Mode}
-_SIM_TO_PX4 = {Mode.DISARMED: Px4Mode.AUTO_LOITER, Mode.HOLD: Px4Mode.AUTO_LOITER,
-               Mode.TAKEOFF: Px4Mode.AUTO_TAKEOFF, Mode.OFFBOARD: Px4Mode.OFFBOARD,
-               Mode.TRANSITION: Px4Mode.AUTO_LOITER,  # PX4 transitions commanded in hold stay in hold
-               Mode.RTL: Px4Mode.AUTO_RTL, Mode.LAND: Px4Mode.AUTO_LAND}
-_PX4_TO_SIM = {Px4Mode.AUTO_LOITER: Mode.HOLD, Px4Mode.AUTO_TAKEOFF: Mode.TAKEOFF,
-               Px4Mode.AUTO_VTOL_TAKEOFF: Mode.TAKEOFF, Px4Mode.OFFBOARD: Mode.OFFBOARD,
-               Px4Mode.AUTO_RTL: Mode.RTL, Px4Mode.AUTO_LAND: Mode.LAND}
-
-
-def px4_mode_of(mode: Mode, *, vtol_takeoff: bool = False) -> Px4Mode:
-    """The PX4 mode a simulated vehicle in ``mode`` reports (DISARMED reports AUTO.LOITER, as PX4 at boot)."""
-    if mode is Mode.TAKEOFF and vtol_takeoff:
-        return Px4Mode.AUTO_VTOL_TAKEOFF
-    return _SIM_TO_PX4[mode]
-
-
-def sim_mode_of(px4: Px4Mode | None, armed: bool = True) -> Mode | None:
-    """The simulated-vehicle mode that a PX4 mode corresponds to (None: no counterpart, e.g. POSCTL)."""
-    if not armed:
-        return Mode.DISARMED
-    return _PX4_TO_SIM.get(px4) if px4 is not None else None
 
 
 @dataclass(frozen=True)
@@ -578,7 +514,7 @@ class VehicleEndpoint:
         px4 = Px4Mode.from_main_sub(int(p[1]), int(p[2]))
         if px4 is Px4Mode.AUTO_TAKEOFF or px4 is Px4Mode.AUTO_VTOL_TAKEOFF:
             return self._cmd_takeoff((0, 0, 0, 0, 0, 0, math.nan), vtol=px4 is Px4Mode.AUTO_VTOL_TAKEOFF)
-        mode = _PX4_TO_SIM.get(px4) if px4 is not None else None
+        mode = sim_mode_of(px4)
         if mode is None:
             return Result.DENIED  # MANUAL, POSCTL, MISSION …: not simulated
         return self._world.set_mode(self._i, mode).result

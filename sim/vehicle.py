@@ -39,22 +39,19 @@ from autopilot import (
     TecsParams,
     VtolEvent,
     VtolParams,
-    VtolState,
     VtolTransition,
     mix_quad_x,
     quat_to_euler,
     wrap_pi,
 )
 from autopilot.lateral import G
+from autopilot.modes import LandedState, Mode, Result, VtolState
 from sim.aircraft import Aircraft, AircraftState
 from sim.errors import SetpointError, SimDivergedError, VehicleParamError
 
 __all__ = [
     "CommandAck",
     "FailsafeAction",
-    "LandedState",
-    "Mode",
-    "Result",
     "Vehicle",
     "VehicleEvent",
     "VehicleParams",
@@ -65,39 +62,6 @@ __all__ = [
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
-
-
-class Mode(Enum):
-    """Flight modes (PX4-like; the MAVLink layer maps them onto PX4 custom main/sub modes)."""
-
-    DISARMED = 0  # motors off; left only by arm()
-    HOLD = 1  # MC: hold position (idle on the ground); FW: loiter circle (AUTO.LOITER)
-    TAKEOFF = 2  # MC climb to the takeoff altitude, then HOLD (AUTO.TAKEOFF)
-    OFFBOARD = 3  # follow the offboard setpoint stream
-    TRANSITION = 4  # front or back transition commanded from HOLD; HOLD when done
-    RTL = 5  # MC: fly home, then LAND; FW: fly home and loiter there (AUTO.RTL)
-    LAND = 6  # MC descent (FW: back transition first), disarm on touchdown (AUTO.LAND)
-
-
-class LandedState(Enum):
-    """MAVLink MAV_LANDED_STATE."""
-
-    UNDEFINED = 0
-    ON_GROUND = 1
-    IN_AIR = 2
-    TAKEOFF = 3
-    LANDING = 4
-
-
-class Result(Enum):
-    """MAVLink MAV_RESULT."""
-
-    ACCEPTED = 0
-    TEMPORARILY_REJECTED = 1
-    DENIED = 2
-    UNSUPPORTED = 3
-    FAILED = 4
-    IN_PROGRESS = 5
 
 
 class FailsafeAction(Enum):

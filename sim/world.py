@@ -20,9 +20,10 @@ from pathlib import Path
 import numpy as np
 
 from autopilot import LocalTangentPlane
+from autopilot.modes import Mode
 from sim.aircraft import Aircraft, InitialConditions
 from sim.errors import UnknownVehicleError, WorldConfigError
-from sim.vehicle import CommandAck, Mode, Quat, Vec3, Vehicle, VehicleParams, VehicleState
+from sim.vehicle import CommandAck, Quat, Vec3, Vehicle, VehicleParams, VehicleState
 
 __all__ = ["MAX_WIND_M_S", "GeodeticOrigin", "MinDistance", "Placement", "Turbulence", "World", "WorldConfig"]
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from helpers import replace_once
 
+import missions.cli as cli
 from guidance.ptframe import appendix_a_surface
-from missions import cli
-from missions.config import FieldKind
+from missions.config.kinematic import FieldKind
 from missions.experiments import load_bundled, mission_path, run_fields
 
 GVF, DGVF, NGVF, DNGVF = FieldKind.GVF, FieldKind.DGVF, FieldKind.NGVF, FieldKind.DNGVF
@@ -121,7 +121,7 @@ def test_formation_snapshots_read_as_designed_not_mirrored(tau_f):
     # bottom; seen from the other side of the surface the letters are mirrored
     import matplotlib.pyplot as plt
 
-    from missions import plots
+    from missions.plots import kinematic as plots
 
     offsets = load_bundled("ablation-taes").phases[0].formation.offsets()
     offsets -= offsets.mean(axis=1, keepdims=True)

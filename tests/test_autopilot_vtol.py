@@ -10,9 +10,9 @@ from autopilot import (
     ParameterError,
     VtolEvent,
     VtolParams,
-    VtolState,
     VtolTransition,
 )
+from autopilot.modes import VtolState
 
 DT = 0.02
 P = VtolParams()

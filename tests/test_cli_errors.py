@@ -12,12 +12,12 @@ from pathlib import Path
 
 import pytest
 
-import missions.cmd_demo
+import missions.cli.demo
 from autopilot.errors import ParameterError as AutopilotParameterError
 from guidance.errors import GraphError
-from missions.cli import is_user_error, main
+from missions.cli.main import is_user_error, main
+from missions.config.flight import FlightConfigError
 from missions.errors import CommandLineError
-from missions.flight_config import FlightConfigError
 from missions.link import LinkError
 from missions.logs import LogError, RunDirExistsError
 from missions.runner import RunnerError
@@ -74,7 +74,7 @@ def _raising(exc: BaseException):  # type: ignore[no-untyped-def]
 @pytest.mark.parametrize("exc", USER, ids=lambda e: type(e).__name__)
 def test_a_user_error_is_one_line_and_status_1(exc: Exception, monkeypatch: pytest.MonkeyPatch,
                                                capsys: pytest.CaptureFixture[str]) -> None:
-    monkeypatch.setattr(missions.cmd_demo, "run_demo", _raising(exc))
+    monkeypatch.setattr(missions.cli.demo, "run_demo", _raising(exc))
     assert main(["demo"]) == 1
     out, err = capsys.readouterr()
     assert out == "" and err.splitlines() == [f"dngvf demo: error: {exc}"]
@@ -83,7 +83,7 @@ def test_a_user_error_is_one_line_and_status_1(exc: Exception, monkeypatch: pyte
 @pytest.mark.parametrize("exc", BUGS, ids=lambda e: type(e).__name__)
 def test_a_bug_propagates_unchanged(exc: Exception, monkeypatch: pytest.MonkeyPatch,
                                     capsys: pytest.CaptureFixture[str]) -> None:
-    monkeypatch.setattr(missions.cmd_demo, "run_demo", _raising(exc))
+    monkeypatch.setattr(missions.cli.demo, "run_demo", _raising(exc))
     with pytest.raises(type(exc)) as info:
         main(["demo"])
     assert info.value is exc
@@ -92,13 +92,13 @@ def test_a_bug_propagates_unchanged(exc: Exception, monkeypatch: pytest.MonkeyPa
 
 _SCRIPT = """
 import sys
-import missions.cmd_demo
+import missions.cli.demo
 from missions.cli import main
 
 def run_demo(args):
     {body}
 
-missions.cmd_demo.run_demo = run_demo
+missions.cli.demo.run_demo = run_demo
 raise SystemExit(main(["demo"]))
 """
 

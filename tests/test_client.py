@@ -13,9 +13,9 @@ import pytest
 from mavlink_helpers import free_port_block
 
 import guidance as g
+from autopilot.modes import Mode
 from missions.client import GuidanceSpec, GuidanceTick, MissionClient, MissionPlan, MissionResult, Stage
 from missions.link import InProcessLink, Link, LinkAck, MavlinkLink
-from sim.vehicle import Mode
 from sim.world import World, WorldConfig
 
 ROOT = Path(__file__).resolve().parents[1]

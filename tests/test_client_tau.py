@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 import guidance as g
 import missions.client as client_module
 from missions.client import GuidanceSpec, MissionClient, MissionPlan, rk4_tau, tau_consensus_rate
-from missions.flight_config import load_flight, resolve_mission
+from missions.config.flight import load_flight, resolve_mission
 from missions.link import InProcessLink
 from missions.runner import fly
 from sim.world import World, WorldConfig

@@ -25,7 +25,7 @@ import pytest
 from pymavlink import mavutil
 
 import missions.logs
-from missions.flight_config import load_flight, resolve_mission
+from missions.config.flight import load_flight, resolve_mission
 from missions.logs import CSV_COLUMNS
 from missions.runner import Runner, make_link
 

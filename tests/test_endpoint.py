@@ -14,7 +14,8 @@ import pytest
 from mavlink_helpers import Gcs, free_port_block
 from pymavlink.dialects.v20 import common as mavlink
 
-from sim.endpoint import EndpointConfig, Px4Mode, StreamRates, VehicleEndpoint
+from autopilot.modes import Px4Mode
+from sim.endpoint import EndpointConfig, StreamRates, VehicleEndpoint
 from sim.world import Placement, World, WorldConfig
 
 NAN = math.nan

@@ -18,10 +18,10 @@ from mavlink_helpers import free_port_block
 from pymavlink.dialects.v20 import common as mavlink
 
 import missions.link as link_module
-from autopilot import LocalTangentPlane, VtolState
+from autopilot import LocalTangentPlane
+from autopilot.modes import LandedState, Mode, Result, VtolState
 from missions.link import InProcessLink, Link, LinkError, MavlinkLink, Telemetry, px4_api_port
 from sim.server import ServerConfig, SimServer
-from sim.vehicle import LandedState, Mode, Result
 from sim.world import Placement, World, WorldConfig
 
 ORIGIN = (47.397742, 8.545594, 488.0)  # the worlds' default origin (PX4 SITL's home)

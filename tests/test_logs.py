@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from missions.cli import main
 from missions.client import Stage
-from missions.flight_config import load_flight, resolve_mission
+from missions.config.flight import load_flight, resolve_mission
 from missions.logs import (
     CSV_COLUMNS,
     RunDirExistsError,

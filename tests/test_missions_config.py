@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from helpers import replace_once
 
+import missions.cli as cli
 from guidance.kinematic import Scheme, TauIntegrator
-from missions import cli
-from missions.config import (
+from missions.config.kinematic import (
     FieldKind,
     FormationKind,
     MissionConfigError,
@@ -20,7 +20,7 @@ from missions.config import (
 )
 from missions.experiments import MISSIONS_DIR, initial_state, mission_path
 
-# flight missions (a [flight] table, missions/flight_config.py) are not kinematic experiments
+# flight missions (a [flight] table, missions/config/flight.py) are not kinematic experiments
 BUNDLED = sorted(p.stem for p in MISSIONS_DIR.glob("*.toml") if "\n[flight]" not in p.read_text())
 
 MINIMAL = """

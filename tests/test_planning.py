@@ -17,8 +17,9 @@ from guidance.obstacles import Box, VerticalCylinder
 from guidance.planning import PlanSettings, _Planner, plan_surface, surface_clearance
 from guidance.ptframe import PTFrameSurface, appendix_b_surface
 from missions.cli import main
-from missions.cmd_plan import PLANS_DIR, plot_paths
-from missions.plan_config import PlanConfigError, load_plan
+from missions.cli.plan import plot_paths
+from missions.config.plan import PlanConfigError, load_plan
+from missions.data import PLANS_DIR
 
 MISSION = PLANS_DIR / "gap_8vtol_obstacles.toml"
 FAST = {"spacing_m": 3.0, "n_tau_f": 48}  # the planner's own sampling in the fast tests

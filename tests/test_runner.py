@@ -16,8 +16,8 @@ from pymavlink import mavutil
 
 from autopilot import LateralParams
 from missions.client import Stage
-from missions.config import FieldKind
-from missions.flight_config import load_flight, resolve_mission
+from missions.config.flight import load_flight, resolve_mission
+from missions.config.kinematic import FieldKind
 from missions.logs import CSV_COLUMNS, SUMMARY_KEYS, RunStatus
 from missions.runner import Progress, Runner, RunnerError, fly, make_link, parse_endpoint
 from sim.vehicle import VehicleParams

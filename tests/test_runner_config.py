@@ -10,8 +10,7 @@ import pytest
 from helpers import replace_once
 
 from missions.cli import main
-from missions.config import FieldKind, GraphKind
-from missions.flight_config import (
+from missions.config.flight import (
     FlightConfigError,
     FormationCurve,
     SpreadKind,
@@ -19,6 +18,7 @@ from missions.flight_config import (
     parse_flight,
     resolve_mission,
 )
+from missions.config.kinematic import FieldKind, GraphKind
 
 MINIMAL = """
 [mission]

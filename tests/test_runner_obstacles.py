@@ -17,7 +17,7 @@ from guidance.obstacles import Box, Sphere, VerticalCylinder, signed_distances
 from guidance.planning import surface_clearance
 from missions.cli import main
 from missions.compare import draw_obstacles_3d, draw_obstacles_top, format_table, load_run, write_plots
-from missions.flight_config import FlightConfigError, load_flight, parse_flight, resolve_mission
+from missions.config.flight import FlightConfigError, load_flight, parse_flight, resolve_mission
 from missions.logs import SUMMARY_KEYS, RunStatus, _MetricsAccumulator
 from missions.runner import PlanNotClearError, fly
 

@@ -10,17 +10,9 @@ import numpy as np
 import pytest
 
 from autopilot import FwVelocityController, Tecs, euler_to_quat, quat_to_euler
+from autopilot.modes import LandedState, Mode, Result, VtolState
 from sim.errors import SetpointError, VehicleParamError
-from sim.vehicle import (
-    FailsafeAction,
-    LandedState,
-    Mode,
-    Result,
-    VehicleParams,
-    VehicleState,
-    VtolState,
-    loiter_roll,
-)
+from sim.vehicle import FailsafeAction, VehicleParams, VehicleState, loiter_roll
 from sim.world import Placement, World, WorldConfig
 
 P = VehicleParams()

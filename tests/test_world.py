@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from autopilot.modes import Mode
 from sim.aircraft import InitialConditions
 from sim.errors import MalformedAircraftError, UnknownAircraftError, UnknownVehicleError, WorldConfigError
-from sim.vehicle import Mode, VehicleState
+from sim.vehicle import VehicleState
 from sim.world import MAX_WIND_M_S, Placement, Turbulence, World, WorldConfig
 
 SIDE_BY_SIDE = WorldConfig(n_vehicles=8, spacing_m=10.0)

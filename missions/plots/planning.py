@@ -17,8 +17,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from guidance.planning import PlanResult, surface_clearance
 from guidance.ptframe import PTFrameSurface
-
-from .plan_config import PlanConfig
+from missions.config.plan import PlanConfig
 
 if TYPE_CHECKING:
     from mpl_toolkits.mplot3d import Axes3D

@@ -11,25 +11,24 @@ from collections.abc import Sequence
 
 from autopilot.errors import AutopilotError
 from guidance.errors import GuidanceError
+from missions.compare import CompareError
+from missions.config.kinematic import MissionConfigError
+from missions.errors import CommandLineError
+from missions.logs import RunDirExistsError
+from missions.runner import RunnerError
 from sim.errors import SimError
-
-from .compare import CompareError
-from .config import MissionConfigError
-from .errors import CommandLineError
-from .logs import RunDirExistsError
-from .runner import RunnerError
 
 # modules that expose ``register(subparsers)``; each adds one subcommand whose handler is
 # stored as ``func`` and returns the process exit code
 COMMAND_MODULES = [
-    "missions.cmd_demo",
-    "missions.cmd_kinematic",
-    "missions.cmd_ablation",
-    "missions.cmd_plan",
-    "missions.cmd_sim",
-    "missions.cmd_run",
-    "missions.cmd_compare",
-    "missions.cmd_paper",
+    "missions.cli.demo",
+    "missions.cli.kinematic",
+    "missions.cli.ablation",
+    "missions.cli.plan",
+    "missions.cli.sim",
+    "missions.cli.run",
+    "missions.cli.compare",
+    "missions.cli.paper",
 ]
 
 

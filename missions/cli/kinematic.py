@@ -6,15 +6,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from .cmd_ablation import format_table, write_json
-from .config import FieldKind, MissionConfig, MissionConfigError, load_mission
-from .experiments import MethodRun, run_fields, with_seed
+from missions.cli.ablation import format_table, write_json
+from missions.config.kinematic import FieldKind, MissionConfig, MissionConfigError, load_mission
+from missions.experiments import MethodRun, run_fields, with_seed
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "kinematic",
-        help="run a kinematic mission file (missions/*.toml) and print its window averages",
+        help="run a kinematic mission file (missions/data/*.toml) and print its window averages",
     )
     p.add_argument("mission", type=Path, metavar="MISSION.toml")
     p.add_argument("--field", action="append", metavar="NAME",
@@ -52,7 +52,7 @@ def run_kinematic(args: argparse.Namespace) -> int:
 
 
 def write_plots(outdir: Path, cfg: MissionConfig, runs: dict[FieldKind, MethodRun]) -> list[Path]:
-    from . import plots
+    from missions.plots import kinematic as plots
 
     surface = cfg.surface.build()
     out = [plots.errors_vs_time(runs, outdir / f"{cfg.name}-errors.png", title=cfg.name)]

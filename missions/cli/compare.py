@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .compare import check_outputs, format_table, load_run, write_json, write_plots
+from missions.compare import check_outputs, format_table, load_run, write_json, write_plots
 
 
 def register(sub: argparse._SubParsersAction) -> None:

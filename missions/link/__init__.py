@@ -29,9 +29,9 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot import LocalTangentPlane, VtolState
-from sim.endpoint import Px4Mode, sim_mode_of
-from sim.vehicle import CommandAck, LandedState, Mode, Result
+from autopilot import LocalTangentPlane
+from autopilot.modes import LandedState, Mode, Px4Mode, Result, VtolState, sim_mode_of
+from sim.vehicle import CommandAck
 from sim.world import World
 
 __all__ = [

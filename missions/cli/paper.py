@@ -15,8 +15,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from .cmd_compare import compare
-from .cmd_run import (
+from missions.cli.compare import compare
+from missions.cli.run import (
     DEFAULT_MISSION,
     INCOMPLETE,
     ProgressBar,
@@ -24,11 +24,11 @@ from .cmd_run import (
     interrupted,
     load_with_overrides,
 )
-from .config import FieldKind
-from .errors import CommandLineError
-from .flight_config import FlightMission
-from .logs import prepare_run_dir
-from .runner import Terminated, fly, sigterm_interrupts
+from missions.config.flight import FlightMission
+from missions.config.kinematic import FieldKind
+from missions.errors import CommandLineError
+from missions.logs import prepare_run_dir
+from missions.runner import Terminated, fly, sigterm_interrupts
 
 FIELDS = (FieldKind.GVF, FieldKind.DNGVF)
 

@@ -11,11 +11,10 @@ from collections.abc import Callable
 from dataclasses import fields
 from typing import Any, NoReturn
 
+from missions.errors import CommandLineError
 from sim.endpoint import StreamRates
 from sim.server import ServerConfig, SimServer
 from sim.world import MAX_WIND_M_S, WorldConfig  # the bound on each --wind component is the world's
-
-from .errors import CommandLineError
 
 
 def _wind(text: str) -> tuple[float, float, float]:

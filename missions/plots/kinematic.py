@@ -14,9 +14,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from guidance import Surface
-
-from .config import FieldKind
-from .experiments import MethodRun
+from missions.config.kinematic import FieldKind
+from missions.experiments import MethodRun
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

@@ -9,9 +9,9 @@ import sys
 import time
 from pathlib import Path
 
-from .config import FieldKind, MissionConfig, load_mission
-from .errors import CommandLineError
-from .experiments import PAPER_TABLE_I, MethodRun, mission_path, run_fields, with_seed
+from missions.config.kinematic import FieldKind, MissionConfig, load_mission
+from missions.errors import CommandLineError
+from missions.experiments import PAPER_TABLE_I, MethodRun, mission_path, run_fields, with_seed
 
 FORMATIONS = ("taes", "uniform")
 
@@ -105,7 +105,7 @@ def _num(x: float) -> float | None:
 
 
 def write_plots(outdir: Path, cfg: MissionConfig, runs: dict[FieldKind, MethodRun]) -> list[Path]:
-    from . import plots
+    from missions.plots import kinematic as plots
 
     surface = cfg.surface.build()
     out = [plots.errors_vs_time(runs, outdir / f"{cfg.name}-errors.png",

@@ -17,13 +17,13 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from .client import Stage
-from .cmd_sim import _wind
-from .config import FieldKind
-from .errors import CommandLineError
-from .flight_config import FlightMission, load_flight, resolve_mission
-from .logs import RunStatus, prepare_run_dir
-from .runner import (
+from missions.cli.sim import _wind
+from missions.client import Stage
+from missions.config.flight import FlightMission, load_flight, resolve_mission
+from missions.config.kinematic import FieldKind
+from missions.errors import CommandLineError
+from missions.logs import RunStatus, prepare_run_dir
+from missions.runner import (
     Progress,
     RunResult,
     Terminated,

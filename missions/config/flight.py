@@ -17,7 +17,7 @@ Layout (every key with its default in ``docs/missions.md``)::
                  turbulence_wind_m_s, turbulence_severity
     [log]        rate_hz
     [planning], [[obstacle]]   optional: plan the strip around obstacles (Remark 5) before flying;
-                 read by missions/plan_config.py (docs/planning.md). planning.reference, closed and
+                 read by missions/config/plan.py (docs/planning.md). planning.reference, closed and
                  formation_radius must describe [surface]'s strip: the surface flown is the one planned.
 
 Any problem raises :class:`FlightConfigError` (a :class:`~missions.config.MissionConfigError`) naming
@@ -41,10 +41,10 @@ from guidance.curves import Circle, Curve, HermiteCurve, fitted_circle
 from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from guidance.planning import PlanResult, plan_surface, surface_clearance
 from guidance.ptframe import APPENDIX_B_POINTS, PTFrameSurface
+from missions.config.kinematic import FieldKind, GraphKind, MissionConfigError, _Table
+from missions.config.plan import PlanConfig, PlanConfigError, parse_plan, point3
+from missions.data import MISSIONS_DIR
 from sim.world import MAX_WIND_M_S
-
-from .config import FieldKind, GraphKind, MissionConfigError, _Table
-from .plan_config import PlanConfig, PlanConfigError, parse_plan, point3
 
 __all__ = [
     "MISSIONS_DIR",
@@ -60,7 +60,6 @@ __all__ = [
     "resolve_mission",
 ]
 
-MISSIONS_DIR = Path(__file__).resolve().parent
 
 
 class FlightConfigError(MissionConfigError):
@@ -323,7 +322,7 @@ def _plan_tables(plan: PlanConfig) -> dict[str, Any]:
 
 def _parse_planning(data: dict[str, Any], p: Path, reference: tuple[tuple[float, float, float], ...],
                     closed: bool, radius: float) -> PlanConfig | None:
-    """The optional [planning]/[[obstacle]] tables, read by missions/plan_config.py; they must plan
+    """The optional [planning]/[[obstacle]] tables, read by missions/config/plan.py; they must plan
     the strip of [surface] (same points, closure and radius), else the plan would not be what flies."""
     if "planning" not in data and "obstacle" not in data:
         return None
@@ -371,7 +370,7 @@ def load_flight(path: str | Path) -> FlightMission:
 
 
 class _T(_Table):
-    """missions.config's typed table reader, raising :class:`FlightConfigError`."""
+    """missions.config.kinematic's typed table reader, raising :class:`FlightConfigError`."""
 
     def error(self, name: str, reason: str) -> FlightConfigError:
         return FlightConfigError(self.path, self.key(name), reason)

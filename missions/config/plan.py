@@ -3,7 +3,7 @@
 Layout (documented with examples in ``docs/planning.md``)::
 
     [mission]      name, description (only these two are read here; the rest of the table, and
-                   every other top-level table, belong to the mission schema of missions/config.py)
+                   every other top-level table, belong to the mission schema of missions/config/kinematic.py)
     [planning]     reference ("appendix-b" or a list of [x, y, z] points), closed, formation_radius,
                    d_safe, k_min, k_max, beta_max_deg, spacing_m, n_tau_f, transition_m, window_m,
                    margin_m, k_slack, max_iterations, theta0_deg
@@ -29,8 +29,7 @@ from guidance.curves import Circle, HermiteCurve
 from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from guidance.planning import PlanSettings
 from guidance.ptframe import APPENDIX_B_POINTS
-
-from .config import MissionConfigError
+from missions.config.kinematic import MissionConfigError
 
 __all__ = ["PlanConfig", "PlanConfigError", "load_plan", "parse_plan"]
 

@@ -42,9 +42,9 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.modes import MAV_TYPE_VTOL_STANDARD, Px4Mode, px4_mode_of
 from guidance.obstacles import Obstacle, signed_distances
 from missions.link import Telemetry
-from sim.endpoint import MAV_TYPE_VTOL_STANDARD, Px4Mode, px4_mode_of
 
 __all__ = [
     "CSV_COLUMNS",
@@ -106,7 +106,7 @@ def prepare_run_dir(path: Path | str) -> Path:
     return p
 
 
-_PYPROJECT = Path(__file__).resolve().parents[1] / "pyproject.toml"
+_PYPROJECT = Path(__file__).resolve().parents[2] / "pyproject.toml"
 
 
 def _source_version() -> str:

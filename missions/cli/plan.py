@@ -14,13 +14,12 @@ from pathlib import Path
 from typing import Any
 
 from guidance.planning import PlanResult, plan_surface
+from missions.config.plan import PlanConfig, load_plan
+from missions.data import PLANS_DIR
+from missions.errors import CommandLineError
 
-from .errors import CommandLineError
-from .plan_config import PlanConfig, load_plan
-
-PLANS_DIR = Path(__file__).resolve().parent / "plans"
 NOT_CLEAR = 3
-PLOT_SUFFIXES = ("top", "3d", "profiles", "clearance")  # NAME-<suffix>.png, missions/plan_plots.py
+PLOT_SUFFIXES = ("top", "3d", "profiles", "clearance")  # NAME-<suffix>.png, missions/plots/planning.py
 
 
 def plot_paths(outdir: Path, cfg: PlanConfig) -> list[Path]:
@@ -49,9 +48,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Remark 5: start from k = 1, β = 0, fix the worst cross-section, insert its "
         "(τr, k, β) as a knot of the C² profiles, repeat until the sampled surface clears d_safe. "
         "MISSION is a TOML file with [planning] and [[obstacle]] tables, or the name of one in "
-        "missions/plans/.",
+        "missions/data/plans/.",
     )
-    p.add_argument("mission", metavar="MISSION.toml", help="mission file (or a missions/plans/ name)")
+    p.add_argument("mission", metavar="MISSION.toml", help="mission file (or a missions/data/plans/ name)")
     p.add_argument("--plots", type=Path, metavar="DIR",
                    help="write PNG figures into DIR (refused if they exist there)")
     p.add_argument("--json", type=Path, metavar="PATH",
@@ -61,7 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def resolve(name: str) -> Path:
-    """A path as given, else ``missions/plans/<name>.toml`` for a bundled plan name."""
+    """A path as given, else ``missions/data/plans/<name>.toml`` for a bundled plan name."""
     p = Path(name)
     if p.exists() or p.suffix:
         return p
@@ -86,7 +85,7 @@ def run_plan(args: argparse.Namespace) -> int:
         write_json(args.json, cfg, res)
         print(f"wrote {args.json}", file=sys.stderr)
     if args.plots is not None:
-        from . import plan_plots
+        from missions.plots import planning as plan_plots
 
         for path in plan_plots.write_all(args.plots, cfg, res):
             print(f"wrote {path}", file=sys.stderr)

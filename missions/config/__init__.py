@@ -1,0 +1,1 @@
+"""Mission files: the kinematic, flight and plan schemas, read through one TOML reader."""

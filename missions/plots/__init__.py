@@ -1,0 +1,1 @@
+"""Figures: kinematic experiments, flights and surface plans (matplotlib, no pyplot state)."""
