@@ -36,6 +36,7 @@ from .mc_control import (
 from .modes import VtolState
 from .offboard import AttitudeTarget, FwVelocityController
 from .params import (
+    AirframeParams,
     FwAirspeedParams,
     FwAttitudeParams,
     LateralParams,
@@ -48,6 +49,7 @@ from .tecs import Tecs, TecsMode, TecsOutput
 from .vtol import VtolEvent, VtolOutput, VtolTransition
 
 __all__ = [
+    "AirframeParams",
     "AttitudeTarget",
     "AutopilotError",
     "AutopilotTypeError",

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TypeVar
 
 from .errors import AutopilotTypeError, NonFiniteError, ParameterError, ShapeError, TimeStepError
 
 
 def _to_float(value: object) -> float:
-    """``float(value)`` for what ``float()`` takes (numbers, numeric strings); ``TypeError`` otherwise."""
+    """``float(value)`` for what ``float()`` takes (numbers, numeric strings); ``TypeError`` otherwise.
+    (guidance has the same conversion; the autopilot layer imports no other layer.)"""
     if isinstance(value, (int, float, str, bytes, bytearray)):
         return float(value)
     if hasattr(value, "__float__"):  # numpy scalars and 0-d arrays
@@ -19,16 +21,22 @@ def _to_float(value: object) -> float:
     raise TypeError(f"float() argument must be a string or a real number, not {type(value).__name__!r}")
 
 
+def _number(label: str, value: object) -> float:
+    """``value`` as a float; :class:`AutopilotTypeError` (naming ``label``) for what is not a number,
+    numeric strings included (``float("5")`` would pass silently)."""
+    if isinstance(value, str | bytes):
+        raise AutopilotTypeError(f"{label} must be a number, got {type(value).__name__}")
+    try:
+        return _to_float(value)
+    except (TypeError, ValueError) as exc:
+        raise AutopilotTypeError(f"{label} must be a number, got {type(value).__name__}") from exc
+
+
 def finite(name: str, value: object) -> float:
     """Return ``value`` as a float, requiring it finite."""
     if type(value) is float and value - value == 0.0:  # fast path: x - x is NaN for NaN and ±inf
         return value
-    if isinstance(value, str | bytes):  # float("5") would pass silently
-        raise AutopilotTypeError(f"{name} must be a number, got {type(value).__name__}")
-    try:
-        x = _to_float(value)
-    except (TypeError, ValueError) as exc:
-        raise AutopilotTypeError(f"{name} must be a number, got {type(value).__name__}") from exc
+    x = _number(name, value)
     if not math.isfinite(x):
         raise NonFiniteError(f"{name} must be finite, got {x!r}")
     return x
@@ -49,12 +57,7 @@ def check_dt(dt: object) -> float:
     """Return ``dt`` as a float, requiring it finite and > 0 (a bad clock is a caller bug)."""
     if type(dt) is float and dt > 0.0 and dt - dt == 0.0:  # fast path
         return dt
-    if isinstance(dt, str | bytes):
-        raise AutopilotTypeError(f"dt must be a number, got {type(dt).__name__}")
-    try:
-        x = _to_float(dt)
-    except (TypeError, ValueError) as exc:
-        raise AutopilotTypeError(f"dt must be a number, got {type(dt).__name__}") from exc
+    x = _number("dt", dt)
     if not (math.isfinite(x) and x > 0.0):
         raise TimeStepError(f"dt must be finite and > 0, got {x!r}")
     return x
@@ -63,12 +66,9 @@ def check_dt(dt: object) -> float:
 def param(owner: str, name: str, value: object, *, lo: float | None = None, hi: float | None = None,
           lo_open: bool = False) -> float:
     """Check one dataclass field: finite and within ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``)."""
-    if isinstance(value, str | bytes | bool):  # True would pass as 1.0 silently
-        raise AutopilotTypeError(f"{owner}.{name} must be a number, got {type(value).__name__}")
-    try:
-        x = _to_float(value)
-    except (TypeError, ValueError) as exc:
-        raise AutopilotTypeError(f"{owner}.{name} must be a number, got {type(value).__name__}") from exc
+    if isinstance(value, bool):  # True would pass as 1.0 silently
+        raise AutopilotTypeError(f"{owner}.{name} must be a number, got bool")
+    x = _number(f"{owner}.{name}", value)
     if not math.isfinite(x):
         raise ParameterError(f"{owner}.{name} must be finite, got {x!r}")
     if lo is not None and (x < lo or (lo_open and x == lo)):
@@ -86,3 +86,14 @@ def ordered(owner: str, lo_name: str, lo: float, hi_name: str, hi: float, *, str
         raise ParameterError(
             f"{owner}: {lo_name} ({lo!r}) must be {rule} {hi_name} ({hi!r}); the limits are inverted"
         )
+
+
+_P = TypeVar("_P")
+
+
+def checked_params(params: object, cls: type[_P]) -> _P:
+    """A controller's parameters: ``params``, or ``cls()`` for None; anything but a ``cls`` is refused."""
+    p = cls() if params is None else params
+    if not isinstance(p, cls):
+        raise ParameterError(f"params must be {cls.__name__}, got {type(p).__name__}")
+    return p

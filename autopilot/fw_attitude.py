@@ -17,8 +17,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ._validation import check_dt, finite, finite3
-from .errors import ParameterError
+from ._validation import check_dt, checked_params, finite, finite3
 from .frames import euler_rates_to_body_rates, wrap_pi
 from .lateral import G
 from .params import FwAttitudeParams
@@ -41,15 +40,13 @@ class FwAttitudeControl:
     DT_MAX = 0.5  # [s] longer steps clear the integrators
 
     def __init__(self, params: FwAttitudeParams | None = None) -> None:
-        self.params = p = params if params is not None else FwAttitudeParams()
-        if not isinstance(p, FwAttitudeParams):
-            raise ParameterError(f"params must be FwAttitudeParams, got {type(p).__name__}")
+        self.params = p = checked_params(params, FwAttitudeParams)
         self._trim = p.airspeed.fw_airspd_trim
         self._stall = p.airspeed.fw_airspd_stall
         self._r_max = math.radians(p.fw_r_rmax)
         self._q_max, self._q_min = math.radians(p.fw_p_rmax_pos), -math.radians(p.fw_p_rmax_neg)
         self._y_max = math.radians(p.fw_y_rmax)
-        self._psp_off = math.radians(p.fw_psp_off)
+        self._pitch_offset = math.radians(p.fw_psp_off)
         # (P, I, FF, IMAX) per axis
         self._gains = ((p.fw_rr_p, p.fw_rr_i, p.fw_rr_ff, p.fw_rr_imax),
                        (p.fw_pr_p, p.fw_pr_i, p.fw_pr_ff, p.fw_pr_imax),
@@ -80,7 +77,7 @@ class FwAttitudeControl:
         p = self.params
         v_ctl = max(v, self._stall)  # below stall the surfaces are scaled as at stall
         roll_dot = wrap_pi(roll_sp - roll) / p.fw_r_tc
-        pitch_dot = (pitch_sp + self._psp_off - pitch) / p.fw_p_tc
+        pitch_dot = (pitch_sp + self._pitch_offset - pitch) / p.fw_p_tc
         if yaw_rate_sp is None:
             # coordinated turn; tan bounded so an inverted attitude gives no huge yaw rate
             yaw_dot = G * math.tan(max(-1.4, min(1.4, roll))) / v_ctl

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 
-from ._validation import check_dt, finite
+from ._validation import check_dt, checked_params, finite
 from .errors import ParameterError
 from .frames import wrap_pi
 from .params import LateralParams
@@ -54,9 +54,7 @@ class CoordinatedTurn:
     """Stepper for (37) with the roll-rate limit; ``step`` returns the roll setpoint (rad)."""
 
     def __init__(self, params: LateralParams | None = None) -> None:
-        self.params = p = params if params is not None else LateralParams()
-        if not isinstance(p, LateralParams):
-            raise ParameterError(f"params must be LateralParams, got {type(p).__name__}")
+        self.params = p = checked_params(params, LateralParams)
         self._roll_lim = math.radians(p.fw_r_lim)
         self._slew = math.radians(p.fw_pn_r_slew_max)
         self.reset()

@@ -19,8 +19,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ._validation import check_dt, finite, finite3
-from .errors import AutopilotTypeError, ParameterError
+from ._validation import check_dt, checked_params, finite, finite3
+from .errors import AutopilotTypeError
 from .frames import euler_to_quat, quat_conjugate, quat_multiply
 from .lateral import G
 from .params import McAttitudeParams, McPositionParams
@@ -70,9 +70,7 @@ class McPositionControl:
     DT_MAX = 0.5  # [s] longer steps clear the integrators and the derivative memory
 
     def __init__(self, params: McPositionParams | None = None) -> None:
-        self.params = p = params if params is not None else McPositionParams()
-        if not isinstance(p, McPositionParams):
-            raise ParameterError(f"params must be McPositionParams, got {type(p).__name__}")
+        self.params = p = checked_params(params, McPositionParams)
         self._tan_tilt = math.tan(math.radians(p.mpc_tiltmax_air))
         self._hover_per_g = p.mpc_thr_hover / G
         self.reset()
@@ -187,9 +185,7 @@ class McAttitudeControl:
     DT_MAX = 0.5  # [s] longer steps clear the integrators and the derivative memory
 
     def __init__(self, params: McAttitudeParams | None = None) -> None:
-        self.params = p = params if params is not None else McAttitudeParams()
-        if not isinstance(p, McAttitudeParams):
-            raise ParameterError(f"params must be McAttitudeParams, got {type(p).__name__}")
+        self.params = p = checked_params(params, McAttitudeParams)
         self._k = (p.mc_roll_p, p.mc_pitch_p, p.mc_yaw_p)
         self._rmax = (math.radians(p.mc_rollrate_max), math.radians(p.mc_pitchrate_max),
                       math.radians(p.mc_yawrate_max))

@@ -2,7 +2,8 @@
 
 Flight modes as our firmware names them (:class:`Mode`), PX4's custom_mode encoding of its own modes
 (:class:`Px4Mode`) and the mapping between the two, and the MAVLink enums a vehicle reports:
-landed state, VTOL state, command result. Pure data: no I/O, no MAVLink library.
+landed state, VTOL state, command result; and the steady-wind bound that mission files and the
+simulated world share. Pure data: no I/O, no MAVLink library.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from enum import Enum
 
 __all__ = [
     "MAV_TYPE_VTOL_STANDARD",
+    "MAX_WIND_M_S",
     "LandedState",
     "Mode",
     "Px4Mode",
@@ -21,6 +23,9 @@ __all__ = [
 ]
 
 MAV_TYPE_VTOL_STANDARD = 22  # what PX4 reports for a standard VTOL (MAV_TYPE_VTOL_FIXEDROTOR)
+# a bound on each steady-wind component (m/s) the simulated world takes and a mission file may ask
+# for: beyond it the number is a typo, not weather
+MAX_WIND_M_S = 100.0
 
 
 class Mode(Enum):

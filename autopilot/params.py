@@ -240,3 +240,43 @@ class VtolParams:
                 strict=True)
         ordered(o, "vt_f_tr_ol_tm", self.vt_f_tr_ol_tm, "vt_trans_timeout", self.vt_trans_timeout,
                 strict=True)
+
+
+def _quadplane_airspeed() -> FwAirspeedParams:
+    # the measured envelope: stall 10.5 m/s (sim/aircraft/quadplane/README.md)
+    return FwAirspeedParams(fw_airspd_stall=10.5, fw_airspd_min=12.5, fw_airspd_trim=15.0, fw_airspd_max=22.0)
+
+
+def _quadplane_tecs() -> TecsParams:
+    # FW_THR_TRIM = the measured level-flight pusher at 15 m/s; climb/sink from the measured envelope
+    return TecsParams(airspeed=_quadplane_airspeed(), fw_thr_trim=0.62, fw_t_clmb_max=4.0)
+
+
+def _quadplane_fw_attitude() -> FwAttitudeParams:
+    # FW_PSP_OFF = the measured angle of attack of level flight at trim
+    return FwAttitudeParams(airspeed=_quadplane_airspeed(), fw_psp_off=3.4)
+
+
+def _quadplane_mc_position() -> McPositionParams:
+    return McPositionParams(mpc_thr_hover=0.68)  # measured hover collective
+
+
+@dataclass(frozen=True)
+class AirframeParams:
+    """One airframe's measured trims over the laws' defaults, as a PX4 airframe file overrides them.
+
+    Shared by the simulated firmware (which flies with them) and the flight client (whose TECS needs
+    the same trims); the defaults are our JSBSim quadplane's (``sim/aircraft/quadplane/README.md``).
+    """
+
+    tecs: TecsParams = field(default_factory=_quadplane_tecs)
+    fw_attitude: FwAttitudeParams = field(default_factory=_quadplane_fw_attitude)
+    mc_position: McPositionParams = field(default_factory=_quadplane_mc_position)
+
+    def __post_init__(self) -> None:
+        kinds = {"tecs": TecsParams, "fw_attitude": FwAttitudeParams, "mc_position": McPositionParams}
+        for name, kind in kinds.items():
+            v = getattr(self, name)
+            if not isinstance(v, kind):
+                raise AutopilotTypeError(f"AirframeParams.{name} must be {kind.__name__}, "
+                                         f"got {type(v).__name__}")

@@ -38,8 +38,7 @@ import math
 from enum import Enum
 from typing import NamedTuple
 
-from ._validation import check_dt, finite
-from .errors import ParameterError
+from ._validation import check_dt, checked_params, finite
 from .lateral import G
 from .params import TecsParams
 
@@ -72,9 +71,7 @@ class Tecs:
     DT_MAX = 1.0  # [s] longer steps re-initialise the controller
 
     def __init__(self, params: TecsParams | None = None) -> None:
-        self.params = p = params if params is not None else TecsParams()
-        if not isinstance(p, TecsParams):
-            raise ParameterError(f"params must be TecsParams, got {type(p).__name__}")
+        self.params = p = checked_params(params, TecsParams)
         a = p.airspeed
         self._v_stall, self._v_min, self._v_max = a.fw_airspd_stall, a.fw_airspd_min, a.fw_airspd_max
         self._us_span = 0.5 * (self._v_min - self._v_stall)  # underspeed ramp width [m/s]

@@ -17,7 +17,7 @@ from __future__ import annotations
 from enum import Enum
 from typing import NamedTuple
 
-from ._validation import check_dt, finite
+from ._validation import check_dt, checked_params, finite
 from .errors import AutopilotTypeError, ParameterError
 from .modes import VtolState
 from .params import VtolParams
@@ -48,9 +48,7 @@ class VtolTransition:
     """Stepper: ``step(dt, airspeed, fw_requested)``; starts in MC (on the ground)."""
 
     def __init__(self, params: VtolParams | None = None, state: VtolState = VtolState.MC) -> None:
-        self.params = params if params is not None else VtolParams()
-        if not isinstance(self.params, VtolParams):
-            raise ParameterError(f"params must be VtolParams, got {type(self.params).__name__}")
+        self.params = checked_params(params, VtolParams)
         if state not in (VtolState.MC, VtolState.FW):
             raise ParameterError(f"state must be VtolState.MC or VtolState.FW, got {state!r}")
         self._initial: VtolState = state

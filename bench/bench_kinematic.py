@@ -30,7 +30,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout, uninstalled
 
 from guidance.kinematic import TauIntegrator
-from missions.config.kinematic import FieldKind, MissionConfig
+from missions.config.kinds import FieldKind
+from missions.config.kinematic import MissionConfig
 from missions.experiments import MethodRun, load_bundled, run_fields, run_mission
 
 

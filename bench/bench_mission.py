@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from missions.config.flight import load_flight, resolve_mission
-from missions.config.kinematic import FieldKind
+from missions.config.kinds import FieldKind
 from missions.runner import fly
 
 

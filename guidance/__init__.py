@@ -18,6 +18,7 @@ from .errors import (
 )
 from .fields import FIELD_NAMES, FieldTerms, GuidingField, make_field
 from .graph import Formation, Graph
+from .integrators import rk4_substeps
 from .ptframe import PTFrameSurface, appendix_a_surface, appendix_b_surface
 from .surfaces import (
     CirclePath,
@@ -64,4 +65,5 @@ __all__ = [
     "appendix_b_surface",
     "check_surface",
     "make_field",
+    "rk4_substeps",
 ]

@@ -1,12 +1,13 @@
-"""Input checks shared by the guidance layer: shapes, finiteness, positivity."""
+"""Input checks shared by the guidance layer: shapes, finiteness, positivity, counts."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
-from .errors import GuidanceTypeError, NonFiniteError, ParameterError, ShapeError
+from .errors import GuidanceError, GuidanceTypeError, NonFiniteError, ParameterError, ShapeError
 
 
 def as_float_array(name: str, value: object, shape: Sequence[int | None] | None = None) -> np.ndarray:
@@ -55,12 +56,24 @@ def to_float(value: object) -> float:
     raise TypeError(f"float() argument must be a string or a real number, not {type(value).__name__!r}")
 
 
-def positive(name: str, value: object, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as a float, requiring it finite and > 0 (or >= 0)."""
+def _number(name: str, value: object) -> float:
     try:
-        x = to_float(value)
+        return to_float(value)
     except (TypeError, ValueError) as exc:
         raise GuidanceTypeError(f"{name} must be a number, got {type(value).__name__}") from exc
+
+
+def finite(name: str, value: object) -> float:
+    """Return ``value`` as a float, requiring it finite (of any sign)."""
+    x = _number(name, value)
+    if not math.isfinite(x):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    return x
+
+
+def positive(name: str, value: object, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a float, requiring it finite and > 0 (or >= 0)."""
+    x = _number(name, value)
     if not np.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
         rule = ">= 0" if allow_zero else "> 0"
         raise ParameterError(f"{name} must be finite and {rule}, got {value!r}")
@@ -75,3 +88,12 @@ def positive_vector(name: str, value: object, length: int, *, allow_zero: bool =
         rule = ">= 0" if allow_zero else "> 0"
         raise ParameterError(f"{name} must be {rule} entrywise, got {arr.tolist()}")
     return arr
+
+
+def count(name: str, value: object, minimum: int = 1, error: type[GuidanceError] = ParameterError) -> int:
+    """Return ``value`` as an int, requiring an integer (not a bool) >= ``minimum``; ``error`` is raised
+    otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        rule = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
+        raise error(f"{name} must be {rule}, got {value!r}")
+    return int(value)

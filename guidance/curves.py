@@ -21,7 +21,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ._validation import as_float_array, positive
+from ._validation import as_float_array, count, finite, positive
 from .errors import GuidanceTypeError, ParameterError, ShapeError
 
 __all__ = [
@@ -272,8 +272,7 @@ def fitted_circle(radius: float, samples: int = 100) -> HermiteCurve:
     at about 10 × arc length like every fitted curve, not in radians.
     """
     radius = positive("radius", radius)
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 3:
-        raise ParameterError(f"samples must be an integer >= 3, got {samples!r}")
+    samples = count("samples", samples, 3)
     om = 2.0 * np.pi * np.arange(samples) / samples
     pts = radius * np.stack([np.cos(om), np.sin(om), np.zeros_like(om)], axis=1)
     return HermiteCurve.fit(pts, closed=True)
@@ -459,12 +458,7 @@ class C2Profile:
     @classmethod
     def constant(cls, value: float) -> C2Profile:
         """A constant profile ``k(τ) = value``."""
-        try:
-            c = float(value)
-        except (TypeError, ValueError) as exc:
-            raise GuidanceTypeError(f"value must be a number, got {type(value).__name__}") from exc
-        if not math.isfinite(c):
-            raise ParameterError(f"value must be finite, got {value!r}")
+        c = finite("value", value)
         self = cls.__new__(cls)
         self.periodic = False
         self.knots = self.values = None

@@ -13,7 +13,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse import csgraph
 
-from ._validation import as_float_array
+from ._validation import as_float_array, count
 from .errors import FormationError, GraphError, ShapeError, SpanningTreeWarning
 
 
@@ -140,9 +140,7 @@ class Graph:
 
 
 def _count(n: object) -> int:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise GraphError(f"n must be a positive integer, got {n!r}")
-    return int(n)
+    return count("n", n, error=GraphError)
 
 
 class Formation:
@@ -190,9 +188,8 @@ class Formation:
     def zeros(cls, n: int, m: int = 2) -> Formation:
         """All robots at the same virtual coordinates (``n`` robots, ``m`` Δ matrices)."""
         n = _count(n)
-        if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
-            raise FormationError(f"m must be a positive integer, got {m!r}")
-        return cls(*[np.zeros((n, n))] * int(m))
+        m = count("m", m, error=FormationError)
+        return cls(*[np.zeros((n, n))] * m)
 
     @property
     def delta1(self) -> np.ndarray:

@@ -44,9 +44,10 @@ from typing import TypeVar
 
 import numpy as np
 
-from ._validation import as_float_array, positive
+from ._validation import as_float_array, count, positive
 from .errors import GuidanceTypeError, NonFiniteError, ParameterError, ShapeError
 from .fields import FieldTerms, GuidingField
+from .integrators import rk4_substeps
 from .surfaces import Surface
 
 # state entries beyond this magnitude count as divergence (the run stops there)
@@ -80,13 +81,11 @@ _E = TypeVar("_E", bound=Enum)
 
 
 def _parse_enum(cls: type[_E], value: object, what: str) -> _E:
-    if isinstance(value, cls):
-        return value
-    for member in cls:
-        if value == member.value:
-            return member
-    allowed = ", ".join(repr(m.value) for m in cls)
-    raise ParameterError(f"unknown {what} {value!r}; expected one of {allowed}")
+    try:
+        return cls(value)  # a member, or the member of that value
+    except ValueError:
+        allowed = ", ".join(repr(m.value) for m in cls)
+        raise ParameterError(f"unknown {what} {value!r}; expected one of {allowed}") from None
 
 
 @dataclass(frozen=True)
@@ -311,31 +310,24 @@ def _hold_velocity_step(
     d = fld.d
     x0, tau = xi[:, :d], xi[:, d:].copy()
     vel = terms0.xi_dot[:, :d]
-    if integrator is not TauIntegrator.RK4:
-        substeps = max(substeps, _racing_substeps(fld, terms0, h))
+    if integrator is TauIntegrator.RK4:
+        tau = rk4_substeps(lambda x, tt: _tau_rate(fld, x, tt, counter), x0, vel, tau, h, substeps)
+        return np.concatenate([x0 + h * vel, tau], axis=1)
+    substeps = max(substeps, _racing_substeps(fld, terms0, h))
     hs = h / substeps
     # one A = -k_c D L per guidance step, D = scale · r at its start; the remainder N absorbs
     # D's drift over the step
-    flow = None if integrator is TauIntegrator.RK4 else consensus.flow(terms0.scale * terms0.r, hs)
+    flow = consensus.flow(terms0.scale * terms0.r, hs)
     for j in range(substeps):
         x_start = x0 + (j * hs) * vel
-        if integrator is TauIntegrator.RK4:
-            x_mid, x_end = x_start + 0.5 * hs * vel, x_start + hs * vel
-            k1 = _tau_rate(fld, x_start, tau, counter)
-            k2 = _tau_rate(fld, x_mid, tau + 0.5 * hs * k1, counter)
-            k3 = _tau_rate(fld, x_mid, tau + 0.5 * hs * k2, counter)
-            k4 = _tau_rate(fld, x_end, tau + hs * k3, counter)
-            tau = tau + (hs / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        else:
-            assert flow is not None
-            f0 = terms0.xi_dot[:, d:] if j == 0 else _tau_rate(fld, x_start, tau, counter)
-            tau_p = tau + flow.phi(f0)
-            if integrator is TauIntegrator.EXPONENTIAL_EULER:
-                tau = tau_p
-                continue
-            f_p = _tau_rate(fld, x_start + hs * vel, tau_p, counter)
-            dn = f_p - f0 - flow.apply(tau_p - tau)  # N(τ_p) - N(τ), N = F - A τ
-            tau = tau_p + flow.phi(dn, order=2)
+        f0 = terms0.xi_dot[:, d:] if j == 0 else _tau_rate(fld, x_start, tau, counter)
+        tau_p = tau + flow.phi(f0)
+        if integrator is TauIntegrator.EXPONENTIAL_EULER:
+            tau = tau_p
+            continue
+        f_p = _tau_rate(fld, x_start + hs * vel, tau_p, counter)
+        dn = f_p - f0 - flow.apply(tau_p - tau)  # N(τ_p) - N(τ), N = F - A τ
+        tau = tau_p + flow.phi(dn, order=2)
     return np.concatenate([x0 + h * vel, tau], axis=1)
 
 
@@ -362,8 +354,7 @@ def run(
     integrator = TauIntegrator.parse(integrator)
     h = positive("dt", dt)
     total = positive("duration", duration)
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise ParameterError(f"substeps must be a positive integer, got {substeps!r}")
+    substeps = count("substeps", substeps)
     steps = round(total / h)
     if abs(steps * h - total) > 1e-9 * max(1.0, total):
         raise ParameterError(f"duration {duration} is not a multiple of dt {dt}")

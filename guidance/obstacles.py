@@ -14,14 +14,13 @@ finite height, standing on the ground by default) and :class:`Box` (axis-aligned
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol, Self, runtime_checkable
 
 import numpy as np
 
-from ._validation import as_float_array, positive, to_float
+from ._validation import as_float_array, finite, positive
 from .errors import GuidanceTypeError, ParameterError
 
 __all__ = [
@@ -29,6 +28,7 @@ __all__ = [
     "Obstacle",
     "Sphere",
     "VerticalCylinder",
+    "check_obstacles",
     "min_signed_distance",
     "signed_distances",
 ]
@@ -58,16 +58,6 @@ def _points(points: object) -> np.ndarray:
 
 def _vec(name: str, value: object, n: int) -> tuple[float, ...]:
     return tuple(float(x) for x in as_float_array(name, value, (n,)))
-
-
-def _finite(name: str, value: object) -> float:
-    try:
-        x = to_float(value)
-    except (TypeError, ValueError) as exc:
-        raise GuidanceTypeError(f"{name} must be a number, got {type(value).__name__}") from exc
-    if not math.isfinite(x):
-        raise ParameterError(f"{name} must be finite, got {value!r}")
-    return x
 
 
 def _name(value: object) -> str:
@@ -131,7 +121,7 @@ class VerticalCylinder(_Inflatable):
     def __post_init__(self) -> None:
         object.__setattr__(self, "center_xy", _vec("center_xy", self.center_xy, 2))
         object.__setattr__(self, "radius", positive("radius", self.radius))
-        zmin, zmax = _finite("z_min", self.z_min), _finite("z_max", self.z_max)
+        zmin, zmax = finite("z_min", self.z_min), finite("z_max", self.z_max)
         if not zmax > zmin:
             raise ParameterError(f"z_max must be > z_min, got z_max={zmax!r}, z_min={zmin!r}")
         object.__setattr__(self, "z_min", zmin)
@@ -184,7 +174,8 @@ class Box(_Inflatable):
         return np.asarray(self.lo) - d, np.asarray(self.hi) + d
 
 
-def _check_obstacles(obstacles: Iterable[Obstacle]) -> tuple[Obstacle, ...]:
+def check_obstacles(obstacles: Iterable[Obstacle]) -> tuple[Obstacle, ...]:
+    """``obstacles`` as a tuple, each required to have ``signed_distance(points)``."""
     obs = tuple(obstacles)
     for i, o in enumerate(obs):
         if not callable(getattr(o, "signed_distance", None)):
@@ -197,7 +188,7 @@ def _check_obstacles(obstacles: Iterable[Obstacle]) -> tuple[Obstacle, ...]:
 def signed_distances(obstacles: Sequence[Obstacle], points: object) -> np.ndarray:
     """Signed distance of every point to every obstacle, ``(n, 3) -> (n_obstacles, n)``."""
     p = _points(points)
-    obs = _check_obstacles(obstacles)
+    obs = check_obstacles(obstacles)
     if not obs:
         return np.empty((0, p.shape[0]))
     return np.stack([o.signed_distance(p) for o in obs])

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TypedDict
 
@@ -44,7 +44,7 @@ from scipy.optimize import minimize
 from ._validation import as_float_array, positive
 from .curves import C2Profile, Curve
 from .errors import GuidanceTypeError, ParameterError
-from .obstacles import Obstacle, _check_obstacles, signed_distances
+from .obstacles import Obstacle, check_obstacles, signed_distances
 from .ptframe import PTFrameSurface
 
 __all__ = [
@@ -214,7 +214,7 @@ def surface_clearance(
     f = getattr(surface, "f", None)
     if not callable(f):
         raise GuidanceTypeError(f"surface must have f(tau); got {type(surface).__name__}")
-    obs = _check_obstacles(obstacles)
+    obs = check_obstacles(obstacles)
     grid = np.stack(np.meshgrid(tr, tf, indexing="ij"), axis=-1).reshape(-1, 2)
     out = np.full(grid.shape[0], np.inf)
     for lo in range(0, grid.shape[0], 200_000):  # bounded memory on very dense checks
@@ -521,17 +521,19 @@ def plan_surface(
     formation: Curve,
     obstacles: Sequence[Obstacle],
     settings: PlanSettings | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> PlanResult:
     """Plan ``k(τ_r)``, ``β(τ_r)`` of surface (35) so that it clears ``obstacles`` by ``d_safe``.
 
     ``reference``, ``formation``: as for :class:`PTFrameSurface`; ``obstacles``: shapes with
     ``signed_distance`` (:mod:`guidance.obstacles`); ``settings``: :class:`PlanSettings`. Always
-    terminates (at most ``max_iterations`` cross-section problems).
+    terminates (at most ``max_iterations`` cross-section problems); ``progress``, if given, is called
+    with the number of iterations done after each one.
     """
     st = PlanSettings() if settings is None else settings
     if not isinstance(st, PlanSettings):
         raise GuidanceTypeError(f"settings must be a PlanSettings, got {type(settings).__name__}")
-    obs = _check_obstacles(obstacles)
+    obs = check_obstacles(obstacles)
     start = time.perf_counter()
     pl = _Planner(reference, formation, obs, st)
     n_r = pl.tau_r.size
@@ -567,6 +569,8 @@ def plan_surface(
                        f"< {need:.3f} m at τr = {pl.tau_r[i]:.6g} ({name})")
             break
         iterations += 1
+        if progress is not None:
+            progress(iterations)
         tau_star = float(pl.tau_r[i])
         s_star = float(pl.s_r[i])
         near = _nearest(knots, s_star, pl.length, pl.closed)

@@ -15,7 +15,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ._validation import as_float_array, positive
+from ._validation import as_float_array, count, positive
 from .errors import GuidanceTypeError, ParameterError, ShapeError
 
 
@@ -93,8 +93,8 @@ class Torus:
     def __post_init__(self) -> None:
         positive("major_radius", self.major_radius)
         positive("minor_radius", self.minor_radius)
-        if self.minor_radius >= self.major_radius:
-            raise ShapeError(
+        if self.minor_radius >= self.major_radius:  # a value out of range, not an array's shape
+            raise ParameterError(
                 f"minor_radius must be < major_radius for a ring torus, got "
                 f"{self.minor_radius} >= {self.major_radius}"
             )
@@ -220,8 +220,7 @@ def check_surface(
     rtol = positive("rtol", rtol, allow_zero=True)
     atol = positive("atol", atol, allow_zero=True)
     if tau is None:
-        if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 1:
-            raise ParameterError(f"n_points must be a positive integer, got {n_points!r}")
+        n_points = count("n_points", n_points)
         lo, hi = _finite("low", low), _finite("high", high)
         if not lo < hi:
             raise ParameterError(f"low must be < high, got low={low!r}, high={high!r}")

@@ -32,10 +32,9 @@ from enum import Enum
 import numpy as np
 
 import guidance as g
-from autopilot import FwVelocityController, LateralParams, TecsParams, ned_to_enu
+from autopilot import AirframeParams, FwVelocityController, LateralParams, TecsParams, ned_to_enu
 from autopilot.modes import LandedState, Mode, VtolState
-from missions.link import Link, LinkAck, Telemetry
-from sim.vehicle import VehicleParams
+from missions.link.base import Link, LinkAck, Telemetry
 
 __all__ = [
     "ClientError",
@@ -71,8 +70,15 @@ class Stage(Enum):
 
 
 class EndAction(Enum):
-    HOLD = Mode.HOLD
-    RTL = Mode.RTL
+    """What the team does when the formation phase ends: loiter where it is, or return home."""
+
+    HOLD = "hold"
+    RTL = "rtl"
+
+    @property
+    def mode(self) -> Mode:
+        """The flight mode that does it (HOLD or RTL)."""
+        return Mode.HOLD if self is EndAction.HOLD else Mode.RTL
 
 
 @dataclass(frozen=True)
@@ -111,7 +117,7 @@ class GuidanceSpec:
 
 
 def _airframe_tecs() -> TecsParams:
-    return VehicleParams().tecs  # our quadplane's trims; for another airframe pass its own
+    return AirframeParams().tecs  # our quadplane's trims; for another airframe pass its own
 
 
 @dataclass(frozen=True)
@@ -126,8 +132,8 @@ class MissionPlan:
     end: EndAction = EndAction.HOLD
     min_tau_substeps: int = 2
     max_tau_substeps: int = 400
-    arm_attempts: int = 10
-    retry_s: float = 1.0  # between attempts of arm/transition/offboard (link time)
+    command_attempts: int = 10  # tries of each arm, take-off, transition and OFFBOARD command
+    retry_s: float = 1.0  # between attempts of arm/takeoff/transition/offboard (link time)
     connect_timeout_s: float = 30.0
     climb_timeout_s: float = 120.0
     transition_timeout_s: float = 40.0
@@ -143,7 +149,7 @@ class MissionPlan:
             v = getattr(self, n)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
                 raise ClientError(f"MissionPlan.{n} must be a finite number > 0, got {v!r}")
-        for n in ("min_tau_substeps", "max_tau_substeps", "arm_attempts"):
+        for n in ("min_tau_substeps", "max_tau_substeps", "command_attempts"):
             v = getattr(self, n)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ClientError(f"MissionPlan.{n} must be an int >= 1, got {v!r}")
@@ -296,9 +302,9 @@ class MissionClient:
 
     def connect(self) -> None:
         self.stage = Stage.CONNECT
-        heard = getattr(self.link, "heard", lambda i: self._tel(i) is not None)
         timeout = self.plan.connect_timeout_s
-        self._wait(lambda i: bool(heard(i)) and not self.link.is_stale(i), timeout, "heartbeat and position")
+        self._wait(lambda i: self.link.heard(i) and not self.link.is_stale(i), timeout,
+                   "heartbeat and position")
         if not self._members:
             self._reason = self._connect_failure(timeout)
         self._log(f"connected: {self._members}")
@@ -306,10 +312,9 @@ class MissionClient:
     def _connect_failure(self, timeout_s: float) -> str:
         """What nobody sent within ``timeout_s``: a HEARTBEAT, or a position after one; and where."""
         where = self.link.describe()
-        beat = getattr(self.link, "heartbeat_heard", None)
-        if beat is None:
+        if not self.link.hears_heartbeats:
             return f"no telemetry from any vehicle of {where} within {timeout_s:g} s"
-        beating = [i for i in range(self.link.n) if beat(i)]
+        beating = [i for i in range(self.link.n) if self.link.heartbeat_heard(i)]
         if not beating:
             return f"no HEARTBEAT from any vehicle on {where} within {timeout_s:g} s"
         return (f"no vehicle on {where} sent both a HEARTBEAT and a position (GLOBAL_POSITION_INT) "
@@ -317,13 +322,13 @@ class MissionClient:
 
     def arm(self) -> None:
         self.stage = Stage.ARM
-        self._retry("arm", self.link.arm, self.plan.arm_attempts)
+        self._retry("arm", self.link.arm, self.plan.command_attempts)
         self._log(f"armed: {self._members}")
 
     def takeoff(self) -> None:
         self.stage = Stage.TAKEOFF
         alt = self.plan.altitude_m
-        self._retry("takeoff", lambda i: self.link.takeoff(i, alt), self.plan.arm_attempts)
+        self._retry("takeoff", lambda i: self.link.takeoff(i, alt), self.plan.command_attempts)
         homes = {i: t.altitude_m for i in self._members if (t := self._tel(i)) is not None}
         tol = self.plan.altitude_tolerance_m
 
@@ -337,7 +342,7 @@ class MissionClient:
 
     def transition(self) -> None:
         self.stage = Stage.TRANSITION
-        self._retry("transition", lambda i: self.link.transition(i, True), self.plan.arm_attempts)
+        self._retry("transition", lambda i: self.link.transition(i, True), self.plan.command_attempts)
 
         def fw(i: int) -> bool:
             t = self._tel(i)
@@ -355,7 +360,7 @@ class MissionClient:
         while self.link.time_s < t_end:
             self.link.advance(1.0 / self.plan.guidance_hz)
             self._tick(1.0 / self.plan.guidance_hz, record=False)
-        self._retry("offboard", lambda i: self.link.set_mode(i, Mode.OFFBOARD), self.plan.arm_attempts)
+        self._retry("offboard", lambda i: self.link.set_mode(i, Mode.OFFBOARD), self.plan.command_attempts)
         self._log(f"offboard: {self._members}")
 
     def guide(self) -> None:
@@ -378,7 +383,7 @@ class MissionClient:
 
     def finish(self) -> None:
         self.stage = Stage.END
-        mode = self.plan.end.value
+        mode = self.plan.end.mode
         for i in self._members:
             self.link.stop_stream(i)
         self._retry(f"end ({mode.name})", lambda i: self.link.set_mode(i, mode), 3)
@@ -481,18 +486,9 @@ def rk4_tau(fld: g.GuidingField, x0: np.ndarray, vel: np.ndarray, tau: np.ndarra
             n_sub: int) -> np.ndarray:
     """τ after ``h`` seconds of ``τ̇ = χ̂(x0 + s · vel, τ)[d:]``: classic RK4 on ``n_sub`` equal sub-steps."""
     d = fld.d
-    hs = h / n_sub
 
     def f(x: np.ndarray, tt: np.ndarray) -> np.ndarray:
         return fld(np.concatenate([x, tt], axis=1))[:, d:]
 
-    for j in range(n_sub):
-        xa = x0 + (j * hs) * vel
-        xm, xb = xa + 0.5 * hs * vel, xa + hs * vel
-        k1 = f(xa, tau)
-        k2 = f(xm, tau + 0.5 * hs * k1)
-        k3 = f(xm, tau + 0.5 * hs * k2)
-        k4 = f(xb, tau + hs * k3)
-        tau = tau + (hs / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return tau
+    return g.rk4_substeps(f, x0, vel, tau, h, n_sub)
 

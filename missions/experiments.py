@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import sys
+import multiprocessing as mp
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -12,8 +13,10 @@ import numpy as np
 
 import guidance as g
 from guidance.kinematic import Averages, KinematicResult, Phase, run, scatter_positions
-from missions.config.kinematic import FieldKind, MissionConfig, load_mission
+from missions.config.kinds import FieldKind
+from missions.config.kinematic import MissionConfig, load_mission
 from missions.data import MISSIONS_DIR
+from missions.progress import FractionBar
 
 # Table I of the paper (avg over 150-500 s of ‖e_s‖ [m], |e_c1|, |e_c2|), TAES formation
 PAPER_TABLE_I: dict[FieldKind, tuple[float, float, float]] = {
@@ -91,24 +94,6 @@ def run_mission(
     return MethodRun(kind, res, res.averages(*cfg.window))
 
 
-def stderr_progress(label: str, newline: bool = False) -> Callable[[float], None]:
-    """A progress callback printing ``label NN%`` to stderr every 10 %, on one line (or one line
-    per report with ``newline``, for several processes sharing stderr)."""
-    last = [-1]
-
-    def report(frac: float) -> None:
-        pct = int(frac * 100)
-        if pct // 10 != last[0] // 10:
-            last[0] = pct
-            if newline:
-                print(f"  {label:<6} {pct:3d}%", file=sys.stderr, flush=True)
-            else:
-                end = "\n" if pct >= 100 else ""
-                print(f"\r  {label:<6} {pct:3d}%", end=end, file=sys.stderr, flush=True)
-
-    return report
-
-
 def run_all(
     cfg: MissionConfig,
     fields: tuple[FieldKind, ...] | None = None,
@@ -116,18 +101,30 @@ def run_all(
     show_progress: bool = True,
     **overrides: object,
 ) -> dict[FieldKind, MethodRun]:
-    """Run every field of the mission (or ``fields``), in order."""
+    """Run every field of the mission (or ``fields``), in order, each with a progress bar on a
+    terminal unless ``show_progress`` is false."""
     surf = cfg.surface.build()
     out = {}
     for kind in fields or cfg.fields:
-        prog = stderr_progress(kind.value) if show_progress else None
+        prog = FractionBar(kind.value, quiet=not show_progress)
         out[kind] = run_mission(cfg, kind, surface=surf, progress=prog, **overrides)
     return out
 
 
-def _worker(cfg: MissionConfig, kind: FieldKind, show_progress: bool,
+def _init_worker(lock: Any) -> None:
+    """In each worker of :func:`run_fields`' pool: one BLAS thread (the runner's 51 × 51
+    eigen-decompositions are slower multi-threaded, and the processes already use the cores), and
+    one lock shared by the workers' bars."""
+    from threadpoolctl import threadpool_limits
+    from tqdm import tqdm
+
+    threadpool_limits(limits=1)  # for the whole life of the worker process
+    tqdm.set_lock(lock)
+
+
+def _worker(cfg: MissionConfig, kind: FieldKind, show_progress: bool, position: int,
             overrides: dict[str, Any]) -> MethodRun:
-    prog = stderr_progress(kind.value, newline=True) if show_progress else None
+    prog = FractionBar(kind.value, quiet=not show_progress, position=position)
     return run_mission(cfg, kind, progress=prog, **overrides)
 
 
@@ -139,35 +136,18 @@ def run_fields(
     show_progress: bool = True,
     **overrides: object,
 ) -> dict[FieldKind, MethodRun]:
-    """Like :func:`run_all`, with the fields spread over ``jobs`` processes when ``jobs > 1``.
-
-    Workers are spawned with single-threaded BLAS: the runner's 51 × 51 eigen-decompositions are
-    slower multi-threaded, and the processes already use the cores.
-    """
+    """Like :func:`run_all`, with the fields spread over ``jobs`` processes when ``jobs > 1``, each
+    worker limited to one BLAS thread (see :func:`_init_worker`) and drawing its field's bar on a line
+    of its own."""
     kinds = tuple(fields or cfg.fields)
     if jobs <= 1 or len(kinds) == 1:
         return run_all(cfg, kinds, show_progress=show_progress, **overrides)
-    import multiprocessing as mp
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-
-    saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
-    os.environ.update({k: "1" for k in _BLAS_THREADS})
-    try:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(kinds)),
-                                 mp_context=mp.get_context("spawn")) as pool:
-            futures = {k: pool.submit(_worker, cfg, k, show_progress, dict(overrides))
-                       for k in kinds}
-            return {k: f.result() for k, f in futures.items()}
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
-_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(jobs, len(kinds)), mp_context=ctx,
+                             initializer=_init_worker, initargs=(ctx.RLock(),)) as pool:
+        futures = {k: pool.submit(_worker, cfg, k, show_progress, i, dict(overrides))
+                   for i, k in enumerate(kinds)}
+        return {k: f.result() for k, f in futures.items()}
 
 
 def load_bundled(name: str) -> MissionConfig:

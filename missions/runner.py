@@ -1,11 +1,12 @@
 """Fly a :class:`~missions.config.flight.FlightMission` over any :class:`~missions.link.Link` and log it.
 
-The runner builds the client's :class:`~missions.client.MissionPlan` from the mission, wraps the link
-in a recorder that samples telemetry at the log rate while the vehicles climb and transition, and
-logs every guidance tick (the client ticks guidance at ``rate_hz`` and integrates the virtual
-coordinates τ, its own state, on RK4 sub-steps between ticks). It never knows which link it has:
-:func:`make_link` builds one (a lockstep in-process world, or MAVLink UDP to an endpoint) and the
-same :meth:`Runner.run` flies either.
+The runner builds the client's :class:`~missions.client.MissionPlan` from the mission, watches the
+link through its observer hooks (:class:`~missions.link.base.LinkObserver`: a recorder samples
+telemetry at the log rate while the vehicles climb and transition), and logs every guidance tick
+(the client ticks guidance at ``rate_hz`` and integrates the virtual coordinates τ, its own state,
+on RK4 sub-steps between ticks). It never knows which link it has: :func:`make_link` builds one (a
+lockstep in-process world, or MAVLink UDP to an endpoint) and the same :meth:`Runner.run` flies
+either.
 """
 
 from __future__ import annotations
@@ -14,15 +15,14 @@ import math
 import signal
 import threading
 from collections.abc import Callable, Iterable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 from urllib.parse import urlparse
 
 import numpy as np
 
-from autopilot.modes import Mode
 from missions.client import (
     EndAction,
     GuidanceSpec,
@@ -32,9 +32,12 @@ from missions.client import (
     Stage,
 )
 from missions.config.flight import EndKind, FlightMission, PlannedFlight, TurbulenceKind
-from missions.link import InProcessLink, Link, LinkAck, MavlinkLink, Telemetry
+from missions.link import InProcessLink, Link, MavlinkLink, Telemetry
+from missions.link.base import LinkObserver, Quat
 from missions.logs import FlightLog, RunStatus, Setpoint, TickSample, prepare_run_dir
-from sim.world import Placement, Turbulence, World, WorldConfig
+
+if TYPE_CHECKING:
+    from sim.world import World
 
 __all__ = ["PlanNotClearError", "Progress", "RunResult", "Runner", "RunnerError", "Terminated",
            "endpoint_ports", "make_link", "make_plan", "make_world", "parse_endpoint", "plan_flight",
@@ -99,9 +102,11 @@ class RunResult:
 # -- building ------------------------------------------------------------------------------------
 
 
-def plan_flight(mission: FlightMission) -> PlannedFlight | None:
-    """Plan the strip of a mission with [planning] (None without); refuse one that is not clear."""
-    planned = mission.planned()
+def plan_flight(mission: FlightMission,
+                progress: Callable[[int], None] | None = None) -> PlannedFlight | None:
+    """Plan the strip of a mission with [planning] (None without); refuse one that is not clear.
+    ``progress`` is called with the planner's iteration count; nothing is cached: plan once, pass it on."""
+    planned = mission.planned(progress)
     if planned is None:
         return None
     r = planned.result
@@ -115,8 +120,9 @@ def plan_flight(mission: FlightMission) -> PlannedFlight | None:
     return planned
 
 
-def make_plan(mission: FlightMission) -> MissionPlan:
-    surface = mission.flown_surface()  # the planned strip when the mission has obstacles
+def make_plan(mission: FlightMission, planned: PlannedFlight | None = None) -> MissionPlan:
+    """The client's plan of ``mission``, on ``planned``'s strip when given (else planned now)."""
+    surface = mission.flown_surface(planned)  # the planned strip when the mission has obstacles
     spec = GuidanceSpec(surface=surface, graph=mission.build_graph(),
                         formation=mission.build_formation(surface), name=mission.field.value,
                         k=mission.k, kc=mission.kc, v=mission.v, vc=mission.vc,
@@ -130,7 +136,9 @@ def make_plan(mission: FlightMission) -> MissionPlan:
 
 def make_world(mission: FlightMission) -> World:
     """The mission's team on the ground: ``columns`` abreast along east, rows ``spacing_m`` apart
-    along north, all facing ``heading_deg``."""
+    along north, all facing ``heading_deg``; ``sim`` is imported here, only when a world is built."""
+    from sim.world import Placement, Turbulence, World, WorldConfig
+
     c, s = mission.columns, mission.spacing_m
     pls = tuple(Placement(north_m=s * (i // c), east_m=s * (i % c), heading_deg=mission.heading_deg)
                 for i in range(mission.vehicles))
@@ -178,80 +186,63 @@ def _with_connect_timeout(plan: MissionPlan, timeout_s: float) -> MissionPlan:
 # -- the recorder --------------------------------------------------------------------------------
 
 
-class _RecordingLink(Link):
-    """Delegates everything to ``inner``; splits ``advance`` at the log instants to sample telemetry
-    and remembers the attitude target last sent to each vehicle."""
+_Row = tuple[float, str, tuple[Telemetry | None, ...], list[Setpoint | None]]
 
-    def __init__(self, inner: Link, period_s: float, sample: Callable[[float], None]) -> None:
-        super().__init__(inner.n, stream_hz=20.0, stale_after_s=1.0)  # streams are the inner link's
-        self.inner = inner
+
+class _Recorder(LinkObserver):
+    """Samples the team into the flight log every ``period_s`` of link time while the link advances
+    (in the formation phase the guidance ticks are the log once they have begun), and keeps the
+    attitude target last sent to each vehicle for the log's setpoint columns.
+
+    A sample taken in the formation phase before its first tick is held: when the tick follows at
+    the end of the same advance it is the same instant, and only the tick's row is written.
+    """
+
+    def __init__(self, link: Link, log: FlightLog, period_s: float, stage: Callable[[], Stage],
+                 sampled: Callable[[float, Stage], None]) -> None:
+        self.setpoints: list[Setpoint | None] = [None] * link.n
+        self.ticking = False  # the formation phase's ticks have begun
+        self._link, self._log = link, log
         self._period = period_s
-        self._sample = sample
-        self._next = inner.time_s
-        self.setpoints: list[Setpoint | None] = [None] * inner.n
+        self._next = link.time_s
+        self._stage = stage
+        self._sampled = sampled
+        self._held: _Row | None = None
 
-    def __getattr__(self, name: str) -> Any:  # heard(), pump(), cut(), world … of the inner link
-        return getattr(self.inner, name)
+    def next_instant_s(self) -> float:
+        return self._next
 
-    @property
-    def time_s(self) -> float:
-        return self.inner.time_s
+    def on_advance(self, time_s: float) -> None:
+        self.flush()  # the link moved on: a held sample is no tick's instant
+        if time_s < self._next - 1e-9:
+            return
+        stage = self._stage()
+        if not (self.ticking and stage is Stage.GUIDANCE):
+            row = (time_s, stage.value, self._link.telemetry_all(), list(self.setpoints))
+            if stage is Stage.GUIDANCE:
+                self._held = row
+            else:
+                self._log.sample(*row)
+            self._sampled(time_s, stage)
+        self._next += self._period * max(1, math.floor((time_s - self._next) / self._period) + 1)
 
-    def advance(self, dt: float) -> None:
-        end = self.inner.time_s + dt
-        while True:
-            now = self.inner.time_s
-            if now >= self._next - 1e-9:
-                self._sample(now)
-                self._next += self._period * max(1, math.floor((now - self._next) / self._period) + 1)
-            if now >= end - 1e-9:
-                return
-            self.inner.advance(min(end, self._next) - now)
+    def on_setpoint(self, i: int, q_wxyz: Quat, thrust: float) -> None:
+        w, x, y, z = q_wxyz
+        self.setpoints[i] = Setpoint((w, x, y, z), thrust)
 
-    def telemetry(self, i: int) -> Telemetry | None:
-        return self.inner.telemetry(i)
-
-    def is_stale(self, i: int) -> bool:
-        return self.inner.is_stale(i)
-
-    def fresh(self) -> tuple[int, ...]:
-        return self.inner.fresh()
-
-    def arm(self, i: int) -> LinkAck:
-        return self.inner.arm(i)
-
-    def disarm(self, i: int, force: bool = False) -> LinkAck:
-        return self.inner.disarm(i, force)
-
-    def takeoff(self, i: int, altitude_m: float) -> LinkAck:
-        return self.inner.takeoff(i, altitude_m)
-
-    def transition(self, i: int, to_fw: bool) -> LinkAck:
-        return self.inner.transition(i, to_fw)
-
-    def set_mode(self, i: int, mode: Mode) -> LinkAck:
-        return self.inner.set_mode(i, mode)
-
-    def set_attitude_target(self, i: int, q_wxyz: tuple[float, float, float, float], thrust: float) -> None:
-        self.inner.set_attitude_target(i, q_wxyz, thrust)
-        w, x, y, z = (float(c) for c in q_wxyz)
-        self.setpoints[i] = Setpoint((w, x, y, z), float(thrust))
-
-    def stop_stream(self, i: int) -> None:
-        self.inner.stop_stream(i)
+    def on_stream_stopped(self, i: int) -> None:
         self.setpoints[i] = None
 
-    def streaming(self, i: int) -> bool:
-        return self.inner.streaming(i)
+    def flush(self) -> None:
+        """Write the held sample, if any."""
+        if self._held is not None:
+            row, self._held = self._held, None
+            self._log.sample(*row)
 
-    def _send_attitude(self, i: int, q: tuple[float, float, float, float], thrust: float) -> None:
-        raise AssertionError("the inner link streams")  # pragma: no cover
-
-    def describe(self) -> str:
-        return self.inner.describe()
-
-    def close(self) -> None:
-        self.inner.close()
+    def first_tick(self) -> None:
+        """The formation phase's first tick is being logged: a held sample at its instant is dropped."""
+        self._held = None
+        self.ticking = True
 
 
 # -- the runner ----------------------------------------------------------------------------------
@@ -268,7 +259,7 @@ class Runner:
     def __init__(self, mission: FlightMission, link: Link, out_dir: Path | str, *, link_name: str = "",
                  progress: Callable[[Progress], None] | None = None,
                  on_sample: Callable[[float, Stage], None] | None = None,
-                 connect_timeout_s: float | None = None) -> None:
+                 connect_timeout_s: float | None = None, planned: PlannedFlight | None = None) -> None:
         if not isinstance(mission, FlightMission):
             raise RunnerError(f"mission must be a FlightMission, got {type(mission).__name__}")
         if not isinstance(link, Link):
@@ -279,8 +270,9 @@ class Runner:
         self.link_name = link_name or type(link).__name__
         self._progress = progress
         self._on_sample = on_sample  # test hook: called after every sample
-        self.planned = plan_flight(mission)  # raises before anything flies if not clear
-        plan = make_plan(mission)
+        # the caller's plan_flight() result, else planned here; raises before anything flies if not clear
+        self.planned = planned if planned is not None else plan_flight(mission)
+        plan = make_plan(mission, self.planned)
         if connect_timeout_s is not None:
             plan = _with_connect_timeout(plan, connect_timeout_s)
         self.plan = plan
@@ -299,32 +291,36 @@ class Runner:
         m = self.mission
         log = FlightLog(self.out_dir, n=m.vehicles, header=self._header(), window=m.window(),
                         obstacles=m.obstacles)
-        rec = _RecordingLink(self.link, 1.0 / m.log_rate_hz, lambda t: None)
-        client = MissionClient(rec, self.plan, log=log.event, on_tick=lambda tk: self._tick(log, rec, tk))
-        t_guidance: list[float] = []
+        client = MissionClient(self.link, self.plan, log=log.event,
+                               on_tick=lambda tk: self._tick(log, rec, tk))
 
-        def sample(t: float) -> None:
-            if client.stage is Stage.GUIDANCE and t_guidance:
-                return  # guidance ticks log themselves
-            log.sample(t, client.stage.value, self.link.telemetry_all(), rec.setpoints)
-            self._report(client.stage, t, 0.0)
+        def sampled(t: float, stage: Stage) -> None:
+            self._report(stage, t, 0.0)
             if self._on_sample is not None:
-                self._on_sample(t, client.stage)
+                self._on_sample(t, stage)
 
-        rec._sample = sample
-        self._t_guidance = t_guidance
+        rec = _Recorder(self.link, log, 1.0 / m.log_rate_hz, lambda: client.stage, sampled)
+        self._t_guidance: list[float] = []
         self._client = client
+        self.link.add_observer(rec)
         try:
             result = client.run()
         except KeyboardInterrupt as exc:
+            with suppress(Exception):  # a held sample; the log may be what failed
+                rec.flush()
             log.tau_substep_limit_hits = client.tau_substep_limit_hits
             log.close(RunStatus.INTERRUPTED,
                       "interrupted (SIGTERM)" if isinstance(exc, Terminated) else "interrupted (Ctrl-C)")
             raise
         except BaseException as exc:
+            with suppress(Exception):
+                rec.flush()
             log.tau_substep_limit_hits = client.tau_substep_limit_hits
             log.close(RunStatus.FAILED, f"{type(exc).__name__}: {exc}")
             raise
+        finally:
+            self.link.remove_observer(rec)
+        rec.flush()
         log.tau_substep_limit_hits = result.tau_substep_limit_hits
         for i, t in result.dropped:
             log.dropped(i, t)
@@ -336,10 +332,11 @@ class Runner:
         self._report(Stage.DONE, self.link.time_s, 1.0)
         return RunResult(RunStatus(summary["status"]), log.dir, summary)
 
-    def _tick(self, log: FlightLog, rec: _RecordingLink, tk: GuidanceTick) -> None:
+    def _tick(self, log: FlightLog, rec: _Recorder, tk: GuidanceTick) -> None:
         log.tau_substep_limit_hits = self._client.tau_substep_limit_hits  # for the summaries on the way
         if not self._t_guidance:  # the formation phase began one guidance period before its first tick
             self._t_guidance.append(tk.time_s - 1.0 / self.mission.rate_hz)
+            rec.first_tick()
         ticks = {}
         for row, i in enumerate(tk.members):
             ticks[i] = TickSample(_floats3(tk.position_enu_m[row]),
@@ -362,17 +359,19 @@ class Runner:
 
 def fly(mission: FlightMission, out_dir: Path | str, *, endpoint: str | None = None, time_scale: float = 1.0,
         progress: Callable[[Progress], None] | None = None,
-        connect_timeout_s: float | None = None) -> RunResult:
-    """Build the link for ``endpoint`` (in-process when None), fly, close the link."""
+        connect_timeout_s: float | None = None, planned: PlannedFlight | None = None) -> RunResult:
+    """Build the link for ``endpoint`` (in-process when None), fly, close the link; ``planned`` is the
+    caller's :func:`plan_flight` result (planned here when None)."""
     if endpoint is not None:
         endpoint_ports(parse_endpoint(endpoint)[1], mission.vehicles)
+    if planned is None:
+        planned = plan_flight(mission)  # plan once and refuse before the run directory exists
     if connect_timeout_s is not None:
-        _with_connect_timeout(make_plan(mission), connect_timeout_s)  # refuse before the run directory
-    plan_flight(mission)  # plan (cached) and refuse before the run directory exists
+        _with_connect_timeout(make_plan(mission, planned), connect_timeout_s)  # refuse before the run dir
     prepare_run_dir(out_dir)  # refuse before anything flies
     link = make_link(mission, endpoint, time_scale=time_scale)
     try:
         return Runner(mission, link, out_dir, link_name=endpoint or "in-process", progress=progress,
-                      connect_timeout_s=connect_timeout_s).run()
+                      connect_timeout_s=connect_timeout_s, planned=planned).run()
     finally:
         link.close()

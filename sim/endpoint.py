@@ -32,6 +32,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.modes import MAV_TYPE_VTOL_STANDARD, Mode, Px4Mode, Result, VtolState, px4_mode_of, sim_mode_of
+from autopilot.wire import MavlinkPeer, clamp_i16, clamp_i32, deg_e7
 from sim.errors import SimError
 from sim.vehicle import FailsafeAction, VehicleParams, VehicleState
 from sim.world import World
@@ -47,7 +48,6 @@ __all__ = [
 ]
 
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: force
-_SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 µs since 2015-01-01
 # present, enabled and healthy; the pre-arm-check bit tells clients the vehicle is armable
 _SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
             | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
@@ -97,25 +97,6 @@ class StreamRates:
         kw = {f.name: min(1000.0, getattr(self, f.name) * factor) for f in fields(self)}
         kw["heartbeat"] = max(kw["heartbeat"], min(1.0, self.heartbeat))
         return StreamRates(**kw)
-
-
-# stream name -> MAVLink message id (for SET_MESSAGE_INTERVAL / REQUEST_MESSAGE)
-_STREAM_IDS = {
-    "heartbeat": mavlink.MAVLINK_MSG_ID_HEARTBEAT,
-    "sys_status": mavlink.MAVLINK_MSG_ID_SYS_STATUS,
-    "attitude": mavlink.MAVLINK_MSG_ID_ATTITUDE,
-    "attitude_quaternion": mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-    "local_position_ned": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-    "global_position_int": mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-    "home_position": mavlink.MAVLINK_MSG_ID_HOME_POSITION,
-    "extended_sys_state": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-    "vfr_hud": mavlink.MAVLINK_MSG_ID_VFR_HUD,
-    "altitude": mavlink.MAVLINK_MSG_ID_ALTITUDE,
-    "gps_raw_int": mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
-    "timesync": mavlink.MAVLINK_MSG_ID_TIMESYNC,
-    "attitude_target": mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET,
-}
-_STREAM_BY_ID = {v: k for k, v in _STREAM_IDS.items()}
 
 
 @dataclass(frozen=True)
@@ -218,6 +199,12 @@ def _finite(*xs: float) -> bool:
     return all(isinstance(x, int | float) and math.isfinite(x) for x in xs)
 
 
+def _interval(rates: StreamRates, field_name: str | None) -> float:
+    """Seconds between two sends at the rate ``rates.<field_name>`` (inf when off or on request only)."""
+    hz = getattr(rates, field_name) if field_name is not None else 0.0
+    return 1.0 / hz if hz > 0 else math.inf
+
+
 def _as_float_bits(value: float, is_int: bool) -> float:
     # PX4 sends integer parameters bytewise in the float field (PARAM_ENCODE_BYTEWISE)
     if is_int:
@@ -245,15 +232,9 @@ class VehicleEndpoint:
         self._world, self._i = world, index
         self._clock = clock
         self.stats = EndpointStats()
-        self._mav = mavlink.MAVLink(None, srcSystem=cfg.system_id, srcComponent=cfg.component_id)
-        self._mav.robust_parsing = True
-        if cfg.signing_key is not None:
-            s = self._mav.signing
-            s.secret_key = cfg.signing_key
-            s.sign_outgoing = True
-            s.link_id = cfg.link_id
-            s.allow_unsigned_callback = lambda _mav, _msgid: False
-            s.timestamp = int((time.time() - _SIGNING_EPOCH) * 100_000)
+        self._wire = MavlinkPeer(cfg.system_id, cfg.component_id, signing_key=cfg.signing_key,
+                                 link_id=cfg.link_id)
+        self._mav = self._wire.mav  # encodes the messages
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._sock.setblocking(False)
@@ -265,8 +246,8 @@ class VehicleEndpoint:
                                      f"{cfg.bind_host}:{cfg.local_port}: {why}") from exc
         self._remote: tuple[str, int] = (cfg.remote_host, cfg.remote_port)
         self._peer: tuple[int, int] = (0, 0)  # (sysid, compid) of whoever last talked to us
-        self._intervals = {n: (1.0 / hz if hz > 0 else math.inf) for n, hz in
-                           ((f.name, getattr(cfg.rates, f.name)) for f in fields(cfg.rates))}
+        self._intervals = {st.name: _interval(cfg.rates, st.rate) for st in _STREAMS.values()
+                           if st.rate is not None}
         self._next = {n: 0.0 for n in self._intervals}
         self._next_any = 0.0
         self._oneshots: list[str] = []
@@ -326,8 +307,7 @@ class VehicleEndpoint:
 
     def _send(self, msg: mavlink.MAVLink_message) -> None:
         try:
-            buf = msg.pack(self._mav)
-            self._mav.seq = (self._mav.seq + 1) % 256
+            buf = self._wire.pack(msg)
             if self._batch is not None:
                 self._batch.append(buf)  # sent with the tick's other frames (_flush)
             else:
@@ -392,17 +372,11 @@ class VehicleEndpoint:
         """Parse one datagram (frames never span datagrams) and act on every valid message in it."""
         st = self.stats
         st.datagrams += 1
-        mav = self._mav
-        mav.buf = bytearray()  # a truncated frame must not swallow the next datagram
-        mav.buf_index = 0
-        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-        mav.have_prefix_error = False
-        try:
-            msgs = mav.parse_buffer(data) or []
-        except Exception:  # the parser is third-party: nothing it raises may stop the endpoint
+        msgs = self._wire.parse(data)  # a truncated frame does not swallow the next datagram
+        if msgs is None:  # the parser failed on it
             st.bad_frames += 1
             return
-        if mav.buf_len() > 0:
+        if self._wire.truncated:
             st.bad_frames += 1  # a truncated frame left over
         for msg in msgs:
             self._dispatch(msg, addr)
@@ -535,8 +509,7 @@ class VehicleEndpoint:
         if us == -1:
             self._intervals[name] = math.inf
         elif us == 0:
-            hz = getattr(self.config.rates, name)
-            self._intervals[name] = 1.0 / hz if hz > 0 else math.inf
+            self._intervals[name] = _interval(self.config.rates, _STREAMS[name].rate)
         elif us > 0:
             self._intervals[name] = max(us * 1e-6, 1e-3)
         else:
@@ -762,79 +735,9 @@ class VehicleEndpoint:
         return self._home_alt_msl
 
     def _send_stream(self, name: str, s: VehicleState) -> None:
-        mav = self._mav
-        t = s.time_s
-        ms = int(t * 1000) & 0xFFFFFFFF
-        us = int(t * 1e6)
-        roll, pitch, yaw = s.euler_rad
-        p, q, r = s.rates_body_rad_s
-        vn, ve, vd = s.velocity_ned_m_s
-        if name == "heartbeat":
-            px4 = px4_mode_of(s.mode, vtol_takeoff=self._vtol_takeoff)
-            # PX4 sets AUTO | STABILIZE | GUIDED in every AUTO mode and in OFFBOARD (its auto_mode_flags)
-            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | _AUTO_MODE_FLAGS
-            if s.armed:
-                base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-            status = mavlink.MAV_STATE_ACTIVE if s.armed else mavlink.MAV_STATE_STANDBY
-            msg = mav.heartbeat_encode(MAV_TYPE_VTOL_STANDARD, mavlink.MAV_AUTOPILOT_PX4, base,
-                                       px4.custom_mode, status)
-        elif name == "sys_status":
-            msg = mav.sys_status_encode(_SENSORS, _SENSORS, _SENSORS, 100, 16000, -1, -1, 0, 0, 0, 0, 0, 0)
-        elif name == "attitude":
-            msg = mav.attitude_encode(ms, roll, pitch, yaw, p, q, r)
-        elif name == "attitude_quaternion":
-            w, x, y, z = s.quat_wxyz
-            msg = mav.attitude_quaternion_encode(ms, w, x, y, z, p, q, r)
-        elif name == "local_position_ned":
-            h = self._world.vehicle(self._i).home_ned
-            n, e, d = s.position_ned_m
-            msg = mav.local_position_ned_encode(ms, n - h[0], e - h[1], d - h[2], vn, ve, vd)
-        elif name == "global_position_int":
-            hdg = round(math.degrees(yaw) * 100) % 36000
-            rel = s.alt_msl_m - self._home_alt()
-            msg = mav.global_position_int_encode(ms, _deg7(s.lat_deg), _deg7(s.lon_deg),
-                                                 _clamp_i32(s.alt_msl_m * 1000), _clamp_i32(rel * 1000),
-                                                 _clamp_i16(vn * 100), _clamp_i16(ve * 100),
-                                                 _clamp_i16(vd * 100), hdg)
-        elif name == "home_position":
-            v = self._world.vehicle(self._i)
-            hn, he, hd = v.home_ned
-            lat, lon, alt = self._world.ltp.to_geodetic(hn, he, hd)
-            msg = mav.home_position_encode(_deg7(lat), _deg7(lon), _clamp_i32(alt * 1000), 0.0, 0.0, 0.0,
-                                           (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, us)
-        elif name == "extended_sys_state":
-            msg = mav.extended_sys_state_encode(s.vtol_state.value, s.landed_state.value)
-        elif name == "vfr_hud":
-            gs = math.hypot(vn, ve)
-            hdg = round(math.degrees(yaw)) % 360
-            msg = mav.vfr_hud_encode(s.airspeed_m_s, gs, hdg, round(100 * s.throttle), s.alt_msl_m, -vd)
-        elif name == "altitude":
-            rel = s.alt_msl_m - self._home_alt()
-            msg = mav.altitude_encode(us, s.alt_msl_m, s.alt_msl_m, rel, rel, math.nan, s.alt_agl_m)
-        elif name == "gps_raw_int":
-            gs = math.hypot(vn, ve)
-            cog = round(math.degrees(math.atan2(ve, vn)) * 100) % 36000 if gs > 0.1 else 65535
-            msg = mav.gps_raw_int_encode(us, 3, _deg7(s.lat_deg), _deg7(s.lon_deg),
-                                         _clamp_i32(s.alt_msl_m * 1000), 70, 100, min(65534, int(gs * 100)),
-                                         cog, 12)
-        elif name == "timesync":
-            msg = mav.timesync_encode(0, int(t * 1e9))
-        elif name == "attitude_target":
-            if self._last_att is None:
-                return
-            qq, thrust, mask = self._last_att
-            msg = mav.attitude_target_encode(ms, mask, qq, 0.0, 0.0, 0.0, thrust)
-        elif name == "autopilot_version":
-            caps = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-                    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-                    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
-            uid = 0x44_4E_47_56_46_00_00_00 | self.config.system_id
-            msg = mav.autopilot_version_encode(caps, (1 << 24) | (15 << 16), 0, 0, 0, [0] * 8, [0] * 8,
-                                               [0] * 8, 0, 0, uid)
-        else:  # pragma: no cover - names come from the tables above
-            return
-        self._send(msg)
+        msg = _STREAMS[name].build(self, s)
+        if msg is not None:
+            self._send(msg)
 
 
 def _param_name(raw: object) -> str:
@@ -843,20 +746,149 @@ def _param_name(raw: object) -> str:
     return str(raw).rstrip("\x00").strip()
 
 
-def _deg7(deg: float) -> int:
-    return _clamp_i32(deg * 1e7)
+# ----------------------------------------------------------------- telemetry streams as data
+# One builder per message (PX4: one header per stream in src/modules/mavlink/streams/): it reads the
+# state record and the endpoint and fills one message, or returns None when there is nothing to send.
 
 
-def _clamp_i32(x: float) -> int:
-    if not math.isfinite(x):
-        return 0
-    return max(-(2**31), min(2**31 - 1, round(x)))
+def _ms(s: VehicleState) -> int:
+    return int(s.time_s * 1000) & 0xFFFFFFFF
 
 
-def _clamp_i16(x: float) -> int:
-    if not math.isfinite(x):
-        return 0
-    return max(-32768, min(32767, round(x)))
+def _us(s: VehicleState) -> int:
+    return int(s.time_s * 1e6)
+
+
+def _heartbeat(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    px4 = px4_mode_of(s.mode, vtol_takeoff=ep._vtol_takeoff)
+    # PX4 sets AUTO | STABILIZE | GUIDED in every AUTO mode and in OFFBOARD (its auto_mode_flags)
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | _AUTO_MODE_FLAGS
+    if s.armed:
+        base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    status = mavlink.MAV_STATE_ACTIVE if s.armed else mavlink.MAV_STATE_STANDBY
+    return ep._mav.heartbeat_encode(MAV_TYPE_VTOL_STANDARD, mavlink.MAV_AUTOPILOT_PX4, base, px4.custom_mode,
+                                    status)
+
+
+def _sys_status(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    return ep._mav.sys_status_encode(_SENSORS, _SENSORS, _SENSORS, 100, 16000, -1, -1, 0, 0, 0, 0, 0, 0)
+
+
+def _attitude(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    roll, pitch, yaw = s.euler_rad
+    p, q, r = s.rates_body_rad_s
+    return ep._mav.attitude_encode(_ms(s), roll, pitch, yaw, p, q, r)
+
+
+def _attitude_quaternion(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    w, x, y, z = s.quat_wxyz
+    p, q, r = s.rates_body_rad_s
+    return ep._mav.attitude_quaternion_encode(_ms(s), w, x, y, z, p, q, r)
+
+
+def _local_position_ned(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    h = ep._world.vehicle(ep._i).home_ned
+    n, e, d = s.position_ned_m
+    vn, ve, vd = s.velocity_ned_m_s
+    return ep._mav.local_position_ned_encode(_ms(s), n - h[0], e - h[1], d - h[2], vn, ve, vd)
+
+
+def _global_position_int(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    vn, ve, vd = s.velocity_ned_m_s
+    hdg = round(math.degrees(s.euler_rad[2]) * 100) % 36000
+    rel = s.alt_msl_m - ep._home_alt()
+    return ep._mav.global_position_int_encode(_ms(s), deg_e7(s.lat_deg), deg_e7(s.lon_deg),
+                                              clamp_i32(s.alt_msl_m * 1000), clamp_i32(rel * 1000),
+                                              clamp_i16(vn * 100), clamp_i16(ve * 100), clamp_i16(vd * 100),
+                                              hdg)
+
+
+def _home_position(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    hn, he, hd = ep._world.vehicle(ep._i).home_ned
+    lat, lon, alt = ep._world.ltp.to_geodetic(hn, he, hd)
+    return ep._mav.home_position_encode(deg_e7(lat), deg_e7(lon), clamp_i32(alt * 1000), 0.0, 0.0, 0.0,
+                                        (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, _us(s))
+
+
+def _extended_sys_state(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    return ep._mav.extended_sys_state_encode(s.vtol_state.value, s.landed_state.value)
+
+
+def _vfr_hud(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    vn, ve, vd = s.velocity_ned_m_s
+    gs = math.hypot(vn, ve)
+    hdg = round(math.degrees(s.euler_rad[2])) % 360
+    return ep._mav.vfr_hud_encode(s.airspeed_m_s, gs, hdg, round(100 * s.throttle), s.alt_msl_m, -vd)
+
+
+def _altitude(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    rel = s.alt_msl_m - ep._home_alt()
+    return ep._mav.altitude_encode(_us(s), s.alt_msl_m, s.alt_msl_m, rel, rel, math.nan, s.alt_agl_m)
+
+
+def _gps_raw_int(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    vn, ve, _ = s.velocity_ned_m_s
+    gs = math.hypot(vn, ve)
+    cog = round(math.degrees(math.atan2(ve, vn)) * 100) % 36000 if gs > 0.1 else 65535
+    return ep._mav.gps_raw_int_encode(_us(s), 3, deg_e7(s.lat_deg), deg_e7(s.lon_deg),
+                                      clamp_i32(s.alt_msl_m * 1000), 70, 100, min(65534, int(gs * 100)), cog,
+                                      12)
+
+
+def _timesync(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    return ep._mav.timesync_encode(0, int(s.time_s * 1e9))
+
+
+def _attitude_target(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message | None:
+    if ep._last_att is None:
+        return None  # no attitude setpoint received yet
+    qq, thrust, mask = ep._last_att
+    return ep._mav.attitude_target_encode(_ms(s), mask, qq, 0.0, 0.0, 0.0, thrust)
+
+
+def _autopilot_version(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
+    caps = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+            | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+            | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
+    uid = 0x44_4E_47_56_46_00_00_00 | ep.config.system_id
+    return ep._mav.autopilot_version_encode(caps, (1 << 24) | (15 << 16), 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                            0, 0, uid)
+
+
+@dataclass(frozen=True)
+class Stream:
+    """One telemetry message: its name, its MAVLink id, the :class:`StreamRates` field that sets its
+    rate (None: sent only on request) and the builder that fills it."""
+
+    name: str
+    msg_id: int
+    rate: str | None
+    build: Callable[[VehicleEndpoint, VehicleState], mavlink.MAVLink_message | None]
+
+
+_STREAMS: Mapping[str, Stream] = MappingProxyType({st.name: st for st in (
+    Stream("heartbeat", mavlink.MAVLINK_MSG_ID_HEARTBEAT, "heartbeat", _heartbeat),
+    Stream("sys_status", mavlink.MAVLINK_MSG_ID_SYS_STATUS, "sys_status", _sys_status),
+    Stream("attitude", mavlink.MAVLINK_MSG_ID_ATTITUDE, "attitude", _attitude),
+    Stream("attitude_quaternion", mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, "attitude_quaternion",
+           _attitude_quaternion),
+    Stream("local_position_ned", mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, "local_position_ned",
+           _local_position_ned),
+    Stream("global_position_int", mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, "global_position_int",
+           _global_position_int),
+    Stream("home_position", mavlink.MAVLINK_MSG_ID_HOME_POSITION, "home_position", _home_position),
+    Stream("extended_sys_state", mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, "extended_sys_state",
+           _extended_sys_state),
+    Stream("vfr_hud", mavlink.MAVLINK_MSG_ID_VFR_HUD, "vfr_hud", _vfr_hud),
+    Stream("altitude", mavlink.MAVLINK_MSG_ID_ALTITUDE, "altitude", _altitude),
+    Stream("gps_raw_int", mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, "gps_raw_int", _gps_raw_int),
+    Stream("timesync", mavlink.MAVLINK_MSG_ID_TIMESYNC, "timesync", _timesync),
+    Stream("attitude_target", mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, "attitude_target", _attitude_target),
+    Stream("autopilot_version", mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, None, _autopilot_version),
+)})
+# the streams a rate governs, by MAVLink id (for SET_MESSAGE_INTERVAL / REQUEST_MESSAGE)
+_STREAM_BY_ID = {st.msg_id: st.name for st in _STREAMS.values() if st.rate is not None}
 
 
 VehicleEndpoint._handlers = MappingProxyType({

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot import LocalTangentPlane
-from autopilot.modes import Mode
+from autopilot.modes import MAX_WIND_M_S, Mode
 from sim.aircraft import Aircraft, InitialConditions
 from sim.errors import UnknownVehicleError, WorldConfigError
 from sim.vehicle import CommandAck, Quat, Vec3, Vehicle, VehicleParams, VehicleState
@@ -28,8 +28,6 @@ from sim.vehicle import CommandAck, Quat, Vec3, Vehicle, VehicleParams, VehicleS
 __all__ = ["MAX_WIND_M_S", "GeodeticOrigin", "MinDistance", "Placement", "Turbulence", "World", "WorldConfig"]
 
 _RATE_TOL = 1e-9
-# a bound on each steady-wind component (m/s): beyond it the number is a typo, not weather
-MAX_WIND_M_S = 100.0
 
 
 def _finite(owner: str, name: str, value: object) -> float:

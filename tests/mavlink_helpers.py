@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import socket
-import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.wire import MavlinkPeer
 from sim.ports import free_port_block
 
 __all__ = ["Gcs", "free_port_block"]
@@ -19,18 +19,13 @@ class Gcs:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", port))
         self.sock.setblocking(False)
-        self.mav = mavlink.MAVLink(None, 245, 190)
-        self.mav.robust_parsing = True
-        if key is not None:
-            self.mav.signing.secret_key = key
-            self.mav.signing.sign_outgoing = True
-            self.mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+        self.wire = MavlinkPeer(245, 190, signing_key=key)
+        self.mav = self.wire.mav
         self.addr: tuple[str, int] | None = None
         self.msgs: list[mavlink.MAVLink_message] = []
 
     def send(self, msg: mavlink.MAVLink_message, addr: tuple[str, int]) -> None:
-        self.sock.sendto(msg.pack(self.mav), addr)
-        self.mav.seq = (self.mav.seq + 1) % 256
+        self.sock.sendto(self.wire.pack(msg), addr)
 
     def read(self) -> list[mavlink.MAVLink_message]:
         out = []
@@ -40,8 +35,9 @@ class Gcs:
             except BlockingIOError:
                 break
             self.addr = addr
-            self.mav.buf, self.mav.buf_index = bytearray(), 0
-            for m in self.mav.parse_buffer(data) or []:
+            msgs = self.wire.parse(data)
+            assert msgs is not None, "the endpoint sent a datagram the parser fails on"
+            for m in msgs:
                 if not isinstance(m, mavlink.MAVLink_bad_data):
                     out.append(m)
         self.msgs.extend(out)

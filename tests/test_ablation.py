@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ from helpers import replace_once
 
 import missions.cli as cli
 from guidance.ptframe import appendix_a_surface
-from missions.config.kinematic import FieldKind
+from missions.config.kinds import FieldKind
 from missions.experiments import load_bundled, mission_path, run_fields
 
 GVF, DGVF, NGVF, DNGVF = FieldKind.GVF, FieldKind.DGVF, FieldKind.NGVF, FieldKind.DNGVF
@@ -68,8 +69,9 @@ def test_patched_mission_text_fails_loudly_when_the_text_is_not_there():
         replace_once("x = 1\nx = 1\n", "x = 1", "x = 2")
 
 
-def test_cli_ablation_json_layout_and_determinism(tmp_path, capsys):
+def test_cli_ablation_json_layout_and_determinism(tmp_path, capsys, monkeypatch):
     path = _small_mission(tmp_path)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # progress bars are drawn on a terminal only
     outs = []
     for i in range(2):
         out = tmp_path / f"a{i}.json"
@@ -87,10 +89,11 @@ def test_cli_ablation_json_layout_and_determinism(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "avg‖e_s‖" in captured.out and "DNGVF" in captured.out
     assert "%" in captured.err  # progress goes to stderr
-    # a different seed draws different initial positions, hence different numbers
+    # a different seed draws different initial positions, hence different numbers; --quiet: no bars
     out = tmp_path / "b.json"
     assert cli.main(["ablation", "--mission", str(path), "--seed", "4", "--jobs", "1",
-                     "--json", str(out)]) == 0
+                     "--json", str(out), "--quiet"]) == 0
+    assert "%" not in capsys.readouterr().err
     other = json.loads(out.read_text())
     assert other["methods"]["gvf"]["avg_es"] != doc["methods"]["gvf"]["avg_es"]
 

@@ -100,3 +100,15 @@ def test_every_stepper_gives_finite_limited_output_for_an_absurd_dt(dt):
     assert all(0.0 <= x <= 1.0 for x in a.motors)
     v = ap.VtolTransition().step(dt, 5.0, True)  # the whole VT_TRANS_TIMEOUT passes in one step
     assert v.state is ap.VtolState.MC and v.event is ap.VtolEvent.TIMED_OUT
+
+
+def test_airframe_params_are_our_quadplanes_trims():
+    """One airframe set for the client's TECS and the simulated firmware (whose defaults it is)."""
+    a = ap.AirframeParams()
+    assert a.tecs.fw_thr_trim == 0.62 and a.tecs.fw_t_clmb_max == 4.0
+    assert a.tecs.airspeed == ap.FwAirspeedParams(fw_airspd_stall=10.5, fw_airspd_min=12.5,
+                                                  fw_airspd_trim=15.0, fw_airspd_max=22.0)
+    assert a.fw_attitude.fw_psp_off == 3.4 and a.fw_attitude.airspeed == a.tecs.airspeed
+    assert a.mc_position.mpc_thr_hover == 0.68
+    with pytest.raises(AutopilotTypeError, match=r"AirframeParams.tecs must be TecsParams"):
+        ap.AirframeParams(tecs=ap.LateralParams())  # type: ignore[arg-type]

@@ -14,7 +14,16 @@ from mavlink_helpers import free_port_block
 
 import guidance as g
 from autopilot.modes import Mode
-from missions.client import GuidanceSpec, GuidanceTick, MissionClient, MissionPlan, MissionResult, Stage
+from missions.client import (
+    ClientError,
+    EndAction,
+    GuidanceSpec,
+    GuidanceTick,
+    MissionClient,
+    MissionPlan,
+    MissionResult,
+    Stage,
+)
 from missions.link import InProcessLink, Link, LinkAck, MavlinkLink
 from sim.world import World, WorldConfig
 
@@ -122,7 +131,9 @@ def test_stale_vehicle_drops_out_others_go_on() -> None:
 @pytest.mark.slow
 def test_two_vehicles_over_mavlink_ground_to_formation() -> None:
     base = free_port_block(4)
-    speed = 8.0
+    # 2 vehicles at 4x real time, well within what the server alone keeps up (bench_mavlink): on a
+    # CI machine whose other core runs another test it keeps the schedule (at 8x it fell behind)
+    speed = 4.0
     srv = subprocess.Popen([sys.executable, "-m", "missions.cli", "sim", "--vehicles", "2",
                             "--port", str(base), "--local-port", str(base + 2), "--speed", str(speed),
                             "--duration", "400"],
@@ -178,6 +189,61 @@ def test_a_vehicle_that_never_arms_drops_out() -> None:
     c.arm()
     res = c.result(False)
     assert res.members == (0,) and res.dropped[0][0] == 1 and not link.world.vehicle(1).armed
+
+
+class Silent(Link):
+    """The least a link must be for the client: a clock and nothing ever heard (no HEARTBEATs either)."""
+
+    def __init__(self) -> None:
+        super().__init__(1, stream_hz=20.0, stale_after_s=1.0)
+        self._t = 0.0
+
+    @property
+    def time_s(self) -> float:
+        return self._t
+
+    def _step(self, dt: float) -> None:
+        self._t += dt
+
+    def telemetry(self, i: int) -> None:
+        return None
+
+    def _arm(self, i: int) -> LinkAck:
+        return LinkAck("arm", None)
+
+    def _disarm(self, i: int, force: bool) -> LinkAck:
+        return LinkAck("disarm", None)
+
+    def _takeoff(self, i: int, altitude_m: float) -> LinkAck:
+        return LinkAck("takeoff", None)
+
+    def _transition(self, i: int, to_fw: bool) -> LinkAck:
+        return LinkAck("transition", None)
+
+    def _set_mode(self, i: int, mode: Mode) -> LinkAck:
+        return LinkAck("set_mode", None)
+
+    def _send_attitude(self, i: int, q: tuple[float, float, float, float], thrust: float) -> None:
+        pass
+
+
+def test_a_link_with_only_the_abstract_methods_is_enough() -> None:
+    """Everything else the client uses has a default on Link: nothing heard names the link and wait."""
+    spec = GuidanceSpec(surface=g.Plane(origin=(0, 0, 40.0), u=(1, 0, 0), w=(0, 1, 0)),
+                        graph=g.Graph.complete(1),
+                        formation=g.Formation.from_offsets(np.zeros(1), np.zeros(1)))
+    link = Silent()
+    assert not link.heard(0) and not link.heartbeat_heard(0) and not link.hears_heartbeats
+    res = MissionClient(link, MissionPlan(spec, tau0=((0.0, 0.0),), connect_timeout_s=1.0)).run()
+    assert not res.completed and res.stage is Stage.CONNECT
+    assert res.reason == "no telemetry from any vehicle of Silent within 1 s"
+
+
+def test_end_actions_name_their_modes_and_attempts_are_checked() -> None:
+    assert EndAction.HOLD.mode is Mode.HOLD and EndAction.RTL.mode is Mode.RTL
+    assert plan().command_attempts == 10
+    with pytest.raises(ClientError, match="command_attempts"):
+        MissionPlan(plan().guidance, plan().tau0, command_attempts=0)
 
 
 def test_no_heartbeat_names_the_ports_and_the_wait() -> None:

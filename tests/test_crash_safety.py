@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from pymavlink import mavutil
+from helpers import tlog_messages
 
-import missions.logs
+import missions.logs.files
 from missions.config.flight import load_flight, resolve_mission
 from missions.logs import CSV_COLUMNS
 from missions.runner import Runner, make_link
@@ -60,16 +60,6 @@ def tlog_record_ends(raw: bytes) -> list[int]:
         assert k <= len(raw), f"the last record is cut: ends at {k}, the file at {len(raw)}"
         ends.append(k)
     return ends
-
-
-def tlog_messages(path: Path) -> list[str]:
-    """Every message pymavlink reads from ``path``, to the end."""
-    mlog = mavutil.mavlink_connection(str(path))
-    types = []
-    while (msg := mlog.recv_match()) is not None:
-        types.append(msg.get_type())
-    mlog.close()
-    return types
 
 
 def check_tlog(path: Path) -> int:
@@ -137,8 +127,8 @@ def test_sigkill_mid_flight_leaves_readable_files(tmp_path: Path) -> None:
 
 
 class _RecordingOs:
-    """``os`` for missions.logs, recording after every os.write the file's size (by path) and every
-    document written to a ``.tmp`` file."""
+    """``os`` for missions.logs.files (every log write goes through it), recording after every
+    os.write the file's size (by path) and every document written to a ``.tmp`` file."""
 
     def __init__(self) -> None:
         self.paths: dict[int, str] = {}
@@ -168,7 +158,7 @@ def recorded_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Pat
     out = tmp_path_factory.mktemp("recorded") / "run"
     rec = _RecordingOs()
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(missions.logs, "os", rec)
+        mp.setattr(missions.logs.files, "os", rec)
         Runner(m, make_link(m), out).run()
     yield out, rec
 

@@ -112,6 +112,21 @@ def test_heartbeat_and_streams_as_px4(rig: Rig) -> None:
     assert abs(g.lat * 1e-7 - 47.397742) < 1e-6 and abs(g.relative_alt) < 50
 
 
+def test_streams_are_one_table_entry_per_message() -> None:
+    """Every StreamRates field is the rate of exactly one stream, whose id is its message's; the one
+    stream without a rate (AUTOPILOT_VERSION) is sent on request only."""
+    from dataclasses import fields
+
+    from sim.endpoint import _STREAM_BY_ID, _STREAMS
+
+    rated = [st.rate for st in _STREAMS.values() if st.rate is not None]
+    assert rated == [f.name for f in fields(StreamRates)]
+    for st in _STREAMS.values():
+        assert mavlink.mavlink_map[st.msg_id].msgname.lower() == st.name
+    assert [st.name for st in _STREAMS.values() if st.rate is None] == ["autopilot_version"]
+    assert mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION not in _STREAM_BY_ID
+
+
 def test_every_command_and_its_ack(rig: Rig) -> None:
     c = rig.cmd
     assert c(mavlink.MAV_CMD_DO_VTOL_TRANSITION, 4) == D  # disarmed

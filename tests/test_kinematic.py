@@ -17,7 +17,7 @@ from guidance.kinematic import (
     scatter_positions,
 )
 from guidance.ptframe import appendix_a_surface
-from missions.config.kinematic import FieldKind
+from missions.config.kinds import FieldKind
 from missions.experiments import build_phases, load_bundled, run_mission
 
 # a plane with ‖∂f/∂τ‖ = 0.1, like the Appendix A surface: the consensus part of τ̇ runs at

@@ -17,10 +17,11 @@ import pytest
 from mavlink_helpers import free_port_block
 from pymavlink.dialects.v20 import common as mavlink
 
-import missions.link as link_module
+import missions.link.mavlink as link_module
 from autopilot import LocalTangentPlane
 from autopilot.modes import LandedState, Mode, Result, VtolState
-from missions.link import InProcessLink, Link, LinkError, MavlinkLink, Telemetry, px4_api_port
+from missions.link import InProcessLink, Link, LinkAck, LinkError, MavlinkLink, Telemetry, px4_api_port
+from missions.link.base import LinkObserver
 from sim.server import ServerConfig, SimServer
 from sim.world import Placement, World, WorldConfig
 
@@ -32,7 +33,7 @@ HOMES = (Placement(), Placement(north_m=1500.0, east_m=300.0, heading_deg=90.0),
 
 
 class FakeClock:
-    """The clock and ``select`` of :mod:`missions.link` (its ``time.monotonic`` and ``select.select``):
+    """The clock and ``select`` of :mod:`missions.link.mavlink` (``time.monotonic``, ``select.select``):
     time moves only while the link waits, by the timeout it asked for plus a wake-up latency drawn
     uniformly from [0, ``max_latency_s``] (what a loaded machine adds to every wait). A datagram
     already waiting ends a wait at once, as select does; the real wait for one is capped at 2 ms, so
@@ -530,6 +531,78 @@ def test_in_process_attitude_stream_at_20_hz_until_stopped() -> None:
     n = len(got)
     link.advance(1.0)
     assert len(got) == n
+
+
+# ------------------------------------------------------------------------------ observers
+class Watcher(LinkObserver):
+    """Asks the link to stop every ``period_s`` and writes down everything it is told."""
+
+    def __init__(self, start_s: float, period_s: float) -> None:
+        self.next, self.period = start_s, period_s
+        self.stops: list[float] = []
+        self.setpoints: list[tuple[int, tuple[float, ...], float]] = []
+        self.stopped: list[int] = []
+        self.commands: list[tuple[int, str, bool]] = []
+
+    def next_instant_s(self) -> float:
+        return self.next
+
+    def on_advance(self, time_s: float) -> None:
+        self.stops.append(time_s)
+        while self.next <= time_s + 1e-9:
+            self.next += self.period
+
+    def on_setpoint(self, i: int, q_wxyz: tuple[float, float, float, float], thrust: float) -> None:
+        self.setpoints.append((i, tuple(q_wxyz), thrust))
+
+    def on_stream_stopped(self, i: int) -> None:
+        self.stopped.append(i)
+
+    def on_command(self, i: int, ack: LinkAck) -> None:
+        self.commands.append((i, ack.command, ack.accepted))
+
+
+def test_an_observer_sees_each_stop_setpoint_and_command() -> None:
+    link = InProcessLink(World(WorldConfig(n_vehicles=2)))
+    w = Watcher(link.time_s, 0.25)
+    link.add_observer(w)
+    link.advance(1.0)
+    # stops at the start, at every instant asked for, and at the end; the world's clock is on them
+    assert w.stops == pytest.approx([0.0, 0.25, 0.5, 0.75, 1.0], abs=link.world.dt)
+    link.advance(0.1)  # an advance shorter than the period stops at its start and end only
+    assert w.stops[5:] == pytest.approx([1.0, 1.1], abs=link.world.dt)
+    assert link.arm(1).accepted
+    link.cut(0)
+    assert link.arm(0).timed_out
+    assert w.commands == [(1, "arm", True), (0, "arm", False)]
+    link.set_attitude_target(1, _q(0.1), 0.4)
+    assert w.setpoints == [(1, tuple(float(x) for x in _q(0.1)), 0.4)]
+    link.stop_stream(1)
+    assert w.stopped == [1]
+    link.remove_observer(w)
+    link.advance(0.5)
+    assert len(w.stops) == 7
+    with pytest.raises(LinkError):
+        link.add_observer(object())  # type: ignore[arg-type]
+
+
+def test_an_observer_does_not_change_the_flight() -> None:
+    """Stopping at an observer's instants steps the same world as one advance: the same state."""
+    a, b = (InProcessLink(World(WorldConfig(n_vehicles=1))) for _ in range(2))
+    b.add_observer(Watcher(0.0, 0.07))
+    for link in (a, b):
+        assert link.arm(0).accepted and link.takeoff(0, 20.0).accepted
+        link.advance(3.0)
+    ta, tb = a.telemetry(0), b.telemetry(0)
+    assert ta is not None and tb is not None
+    assert ta.time_s == tb.time_s and ta.position_ned_m == tb.position_ned_m
+
+
+def test_links_tell_heartbeats_apart_only_over_mavlink(fake: Any) -> None:
+    link = InProcessLink(World(WorldConfig(n_vehicles=1)))
+    assert not link.hears_heartbeats and link.heard(0) and link.heartbeat_heard(0)
+    mav = fake[0]
+    assert mav.hears_heartbeats and not mav.heartbeat_heard(0) and not mav.heard(0)  # nothing read yet
 
 
 @pytest.mark.parametrize("make", ["in_process", "mavlink"])

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from helpers import tlog_messages
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -83,10 +84,7 @@ def test_interrupted_run_leaves_readable_logs(tmp_path: Path, exc: type[BaseExce
     assert tuple(rows[0]) == CSV_COLUMNS and 40 < float(rows[-1]["time_s"]) < 50
     assert any(r["t_formation_s"] for r in rows)
     for i in range(2):
-        mlog = mavutil.mavlink_connection(str(out / f"vehicle{i}.tlog"))
-        types = set()
-        while (msg := mlog.recv_match()) is not None:
-            types.add(msg.get_type())
+        types = set(tlog_messages(out / f"vehicle{i}.tlog"))
         assert "BAD_DATA" not in types and {"HEARTBEAT", "NAMED_VALUE_FLOAT"} <= types
 
 
@@ -130,10 +128,7 @@ def test_ctrl_c_on_the_command_leaves_readable_logs(tmp_path: Path) -> None:
     rows = [dict(zip(header, r, strict=True)) for r in cells]
     assert float(rows[-1]["time_s"]) == pytest.approx(s["sim_time_s"], abs=0.25)
     for i in range(2):
-        mlog = mavutil.mavlink_connection(str(out / f"vehicle{i}.tlog"))
-        types = set()
-        while (msg := mlog.recv_match()) is not None:
-            types.add(msg.get_type())
+        types = set(tlog_messages(out / f"vehicle{i}.tlog"))
         assert "BAD_DATA" not in types and {"HEARTBEAT", "NAMED_VALUE_FLOAT"} <= types
 
 
@@ -174,10 +169,7 @@ def _assert_readable_logs(out: Path, n: int) -> None:
     s = json.loads((out / "summary.json").read_text())
     assert float(rows[-1]["time_s"]) == pytest.approx(s["sim_time_s"], abs=0.25)
     for i in range(n):
-        mlog = mavutil.mavlink_connection(str(out / f"vehicle{i}.tlog"))
-        types = set()
-        while (msg := mlog.recv_match()) is not None:
-            types.add(msg.get_type())
+        types = set(tlog_messages(out / f"vehicle{i}.tlog"))
         assert "BAD_DATA" not in types and "HEARTBEAT" in types
 
 

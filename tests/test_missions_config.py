@@ -2,16 +2,15 @@
 before anything runs."""
 
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import replace_once
+from helpers import replace_once, write_file
 
 import missions.cli as cli
 from guidance.kinematic import Scheme, TauIntegrator
+from missions.config.kinds import FieldKind
 from missions.config.kinematic import (
-    FieldKind,
     FormationKind,
     MissionConfigError,
     SurfaceKind,
@@ -52,12 +51,6 @@ span = 6.0
 """
 
 
-def _write(tmp_path: Path, text: str, name: str = "m.toml") -> Path:
-    p = tmp_path / name
-    p.write_text(text)
-    return p
-
-
 def test_every_bundled_mission_loads():
     assert {"ablation-taes", "ablation-uniform", "circle-case1", "circle-case2",
             "cylinder-straight", "cylinder-helix", "torus"} <= set(BUNDLED)
@@ -94,7 +87,7 @@ def test_glyph_offsets_layout():
 
 
 def test_minimal_mission_defaults(tmp_path):
-    cfg = load_mission(_write(tmp_path, MINIMAL))
+    cfg = load_mission(write_file(tmp_path, MINIMAL))
     assert cfg.scheme is Scheme.HOLD_VELOCITY and cfg.integrator is TauIntegrator.EXPONENTIAL
     assert cfg.dt == 0.1 and cfg.substeps == 2 and cfg.gains.singular_threshold == 0.1
     assert cfg.fields == (FieldKind.GVF, FieldKind.DNGVF)
@@ -114,7 +107,7 @@ def test_minimal_mission_defaults(tmp_path):
         ("k = [0.1, 0.1, 0.1]", "k = [0.1, -0.1, 0.1]", "gains.k", "entries must be > 0"),
         ("kc = [0.5, 0.2]", "kc = [0.5, 0.0]", "gains.kc", "entries must be > 0"),
         ("vc = 10.0", "vc = -10.0", "gains.vc", "must be > 0"),
-        ("kc = [0.5, 0.2]", "kc = [0.5]", "gains.kc", "expected 2 entries"),
+        ("kc = [0.5, 0.2]", "kc = [0.5]", "gains.kc", "expected 2 numbers"),
         ('fields = ["gvf", "dngvf"]', 'fields = ["gvf", "xgvf"]', "mission.fields[1]",
          "unknown field 'xgvf'"),
         ('kind = "torus"', 'kind = "sphere"', "surface.kind", "unknown value 'sphere'"),
@@ -129,7 +122,7 @@ def test_minimal_mission_defaults(tmp_path):
     ],
 )
 def test_errors_name_file_key_and_reason(tmp_path, old, new, key, reason):
-    path = _write(tmp_path, replace_once(MINIMAL, old, new))
+    path = write_file(tmp_path, replace_once(MINIMAL, old, new))
     with pytest.raises(MissionConfigError) as info:
         load_mission(path)
     err = info.value
@@ -147,34 +140,34 @@ def test_inconsistent_delta_is_refused(tmp_path):
         "delta2 = [[0, 1, 2], [-1, 0, 5], [-2, -5, 0]]\n",
     )
     with pytest.raises(MissionConfigError) as info:
-        load_mission(_write(tmp_path, bad))
+        load_mission(write_file(tmp_path, bad))
     assert info.value.key == "phase[0].formation.delta2"
     assert "Δ inconsistent" in info.value.reason and "(4c)" in info.value.reason
     ok = replace_once(bad, "[-1, 0, 5], [-2, -5, 0]", "[-1, 0, 1], [-2, -1, 0]")
-    cfg = load_mission(_write(tmp_path, ok, "ok.toml"))
+    cfg = load_mission(write_file(tmp_path, ok, "ok.toml"))
     assert cfg.phases[0].formation_kind is FormationKind.MATRICES
 
 
 def test_glyph_count_must_match_the_team(tmp_path):
     bad = replace_once(MINIMAL, 'kind = "uniform"\ncoordinate = 2\nspan = 6.0',
                        'kind = "glyph"\nrows = ["##", "#."]\nspacing = [1.0, 1.0]')
-    cfg = load_mission(_write(tmp_path, bad))
+    cfg = load_mission(write_file(tmp_path, bad))
     assert cfg.phases[0].formation.n == 3
     with pytest.raises(MissionConfigError, match=r"phase\[0\]\.formation\.rows: the glyph has 4"):
-        load_mission(_write(tmp_path, replace_once(bad, '"#."', '"##"'), "b.toml"))
+        load_mission(write_file(tmp_path, replace_once(bad, '"#."', '"##"'), "b.toml"))
 
 
 def test_syntax_error_and_missing_file(tmp_path):
     with pytest.raises(MissionConfigError, match=r"\(syntax\)"):
-        load_mission(_write(tmp_path, "[mission\nname = 1"))
+        load_mission(write_file(tmp_path, "[mission\nname = 1"))
     with pytest.raises(MissionConfigError, match=r"\(file\): cannot read"):
         load_mission(tmp_path / "nope.toml")
     with pytest.raises(MissionConfigError, match="phase: missing required key"):
-        load_mission(_write(tmp_path, MINIMAL.split("[[phase]]")[0], "nophase.toml"))
+        load_mission(write_file(tmp_path, MINIMAL.split("[[phase]]")[0], "nophase.toml"))
 
 
 def test_cli_refuses_a_bad_mission_before_running(tmp_path, capsys):
-    path = _write(tmp_path, replace_once(MINIMAL, "vc = 10.0", "vc = -1.0"))
+    path = write_file(tmp_path, replace_once(MINIMAL, "vc = 10.0", "vc = -1.0"))
     assert cli.main(["kinematic", str(path), "--json", str(tmp_path / "out.json")]) == 1
     err = capsys.readouterr().err
     assert f"{path}: gains.vc: must be > 0" in err
@@ -183,7 +176,7 @@ def test_cli_refuses_a_bad_mission_before_running(tmp_path, capsys):
 
 
 def test_cli_kinematic_runs_a_mission(tmp_path, capsys):
-    path = _write(tmp_path, MINIMAL)
+    path = write_file(tmp_path, MINIMAL)
     out = tmp_path / "res.json"
     assert cli.main(["kinematic", str(path), "--field", "dngvf", "--json", str(out)]) == 0
     import json
@@ -210,13 +203,13 @@ def test_non_finite_delta_names_the_matrix(tmp_path):
         "delta2 = [[0, 0, 0], [0, 0, 0], [0, 0, 0]]\n",
     )
     with pytest.raises(MissionConfigError) as info:
-        load_mission(_write(tmp_path, bad))
+        load_mission(write_file(tmp_path, bad))
     assert info.value.key == "phase[0].formation.delta1"
     assert "non-finite" in info.value.reason
 
 
 def test_a_run_too_large_to_record_is_refused_before_running(tmp_path, capsys):
-    path = _write(tmp_path, replace_once(MINIMAL, "[gains]", "[guidance]\ndt = 1e-9\n\n[gains]"))
+    path = write_file(tmp_path, replace_once(MINIMAL, "[gains]", "[guidance]\ndt = 1e-9\n\n[gains]"))
     with pytest.raises(MissionConfigError) as info:
         load_mission(path)
     assert info.value.key == "guidance.dt" and "GB" in info.value.reason

@@ -5,10 +5,10 @@ k >= k_min, k and β are C², the obstacles matter, infeasible cases end with a 
 import json
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import write_file
 from scipy.interpolate import CubicSpline
 
 from guidance.curves import AppendixACurve, Circle, HermiteCurve
@@ -262,15 +262,9 @@ z_max = 160.0
 """
 
 
-def _write(tmp_path: Path, text: str, name: str = "p.toml") -> Path:
-    p = tmp_path / name
-    p.write_text(text)
-    return p
-
-
 def test_cli_json_and_report(tmp_path, capsys):
     out = tmp_path / "out" / "plan.json"
-    rc = main(["plan", str(_write(tmp_path, SMALL)), "--json", str(out)])
+    rc = main(["plan", str(write_file(tmp_path, SMALL, "p.toml")), "--json", str(out)])
     assert rc == 0
     text = capsys.readouterr().out
     assert "CLEAR" in text and "insert" in text and "tower" in text
@@ -285,7 +279,7 @@ def test_cli_json_and_report(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_cli_plots(tmp_path):
-    rc = main(["plan", str(_write(tmp_path, SMALL)), "--plots", str(tmp_path / "fig")])
+    rc = main(["plan", str(write_file(tmp_path, SMALL, "p.toml")), "--plots", str(tmp_path / "fig")])
     assert rc == 0
     names = sorted(p.name for p in (tmp_path / "fig").glob("*.png"))
     assert names == ["t-plan-3d.png", "t-plan-clearance.png", "t-plan-profiles.png", "t-plan-top.png"]
@@ -295,7 +289,7 @@ def test_cli_plots(tmp_path):
 
 
 def test_cli_never_overwrites_its_outputs(tmp_path, capsys):
-    path = _write(tmp_path, SMALL)
+    path = write_file(tmp_path, SMALL, "p.toml")
     (tmp_path / "plan.json").write_text("mine")
     assert main(["plan", str(path), "--json", str(tmp_path / "plan.json")]) == 1
     cap = capsys.readouterr()
@@ -317,7 +311,7 @@ def test_cli_infeasible_exits_3_with_report(tmp_path, capsys):
         f'\n[[obstacle]]\nkind = "box"\nname = "{b.name}"\nlo = {list(b.lo)}\nhi = {list(b.hi)}\n'
         for b in _window(p, 10.0)
     )
-    path = _write(tmp_path, SMALL.split("[[obstacle]]")[0] + boxes)
+    path = write_file(tmp_path, SMALL.split("[[obstacle]]")[0] + boxes, "p.toml")
     out = tmp_path / "x.json"
     assert main(["plan", str(path), "--json", str(out)]) == 3
     text = capsys.readouterr().out
@@ -362,7 +356,7 @@ def test_cli_infeasible_exits_3_with_report(tmp_path, capsys):
     ],
 )
 def test_bad_files_name_file_key_and_reason(tmp_path, text, key, reason):
-    path = _write(tmp_path, text)
+    path = write_file(tmp_path, text, "p.toml")
     with pytest.raises(PlanConfigError) as info:
         load_plan(path)
     err = info.value
@@ -373,7 +367,7 @@ def test_cli_bad_file_is_one_line(tmp_path, capsys):
     assert main(["plan", str(tmp_path / "missing.toml")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("dngvf plan: error:") and "cannot read" in err[0]
-    path = _write(tmp_path, "[planning]\nk_max = 2\nk_min = 3\n")
+    path = write_file(tmp_path, "[planning]\nk_max = 2\nk_min = 3\n", "p.toml")
     assert main(["plan", str(path)]) == 1
     assert "planning.k_max" in capsys.readouterr().err
 

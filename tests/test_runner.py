@@ -14,13 +14,12 @@ import pytest
 from helpers import replace_once
 from pymavlink import mavutil
 
-from autopilot import LateralParams
+from autopilot import AirframeParams, LateralParams
 from missions.client import Stage
 from missions.config.flight import load_flight, resolve_mission
-from missions.config.kinematic import FieldKind
+from missions.config.kinds import FieldKind
 from missions.logs import CSV_COLUMNS, SUMMARY_KEYS, RunStatus
 from missions.runner import Progress, Runner, RunnerError, fly, make_link, parse_endpoint
-from sim.vehicle import VehicleParams
 
 N, DURATION = 3, 60.0
 # The flight is deterministic on one install (the seed drives turbulence only, and there is none);
@@ -109,6 +108,18 @@ def test_csv_columns_and_rows(run_dir: tuple[Path, list[Progress]]) -> None:
     assert rows[0]["stage"] == "takeoff" and rows[0]["t_formation_s"] == ""
 
 
+def test_no_instant_is_logged_twice(run_dir: tuple[Path, list[Progress]]) -> None:
+    """One row per (time, vehicle): the formation phase's first tick is not also a recorder sample."""
+    out, _ = run_dir
+    with (out / "log.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    keys = [(r["time_s"], r["vehicle"]) for r in rows]
+    assert len(keys) == len(set(keys))
+    first = min(float(r["time_s"]) for r in rows if r["t_formation_s"] != "")
+    at_first = [r for r in rows if float(r["time_s"]) == first]
+    assert len(at_first) == N and all(r["t_formation_s"] != "" for r in at_first)  # the tick's rows
+
+
 def test_summary_keys_and_metrics(run_dir: tuple[Path, list[Progress]]) -> None:
     out, _ = run_dir
     s = json.loads((out / "summary.json").read_text())
@@ -131,7 +142,7 @@ def test_summary_keys_and_metrics(run_dir: tuple[Path, list[Progress]]) -> None:
     assert m["avg_ec1"] == pytest.approx(AVG_EC1, abs=AVG_EC1_TOL)
     # e_c2 decays to the round-off of τ2 (≈ 1e3 · 2e-16 per difference; 0 or 7.6e-14 measured)
     assert 0 <= m["avg_ec2"] < 1e-9
-    lat, tecs = LateralParams(), VehicleParams().tecs
+    lat, tecs = LateralParams(), AirframeParams().tecs  # the firmware's and the client's trims
     # the roll setpoint is clipped at FW_R_LIM = 40°, the roll loop (0.4 s) overshoots it by < 5°;
     # joining the formation from the ground grid needs turns (measured 26.8-31.4°)
     assert 20.0 < m["max_bank_deg"] <= lat.fw_r_lim + 5.0
@@ -190,7 +201,9 @@ def test_same_command_over_mavlink_to_dngvf_sim(tmp_path: Path) -> None:
 
     from missions.cli import main
 
-    base, speed = free_port_block(4), 8.0
+    # 2 vehicles at 4x real time, well within what the server alone keeps up (bench_mavlink): on a
+    # CI machine whose other core runs another test it keeps the schedule (at 8x it fell behind)
+    base, speed = free_port_block(4), 4.0
     srv = subprocess.Popen([sys.executable, "-m", "missions.cli", "sim", "--vehicles", "2",
                             "--port", str(base), "--local-port", str(base + 2), "--speed", str(speed),
                             "--duration", "400"],

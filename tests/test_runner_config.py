@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import replace_once
+from helpers import MINIMAL_FLIGHT as MINIMAL
+from helpers import replace_once, write_file
 
 from missions.cli import main
 from missions.config.flight import (
@@ -18,27 +19,7 @@ from missions.config.flight import (
     parse_flight,
     resolve_mission,
 )
-from missions.config.kinematic import FieldKind, GraphKind
-
-MINIMAL = """
-[mission]
-name = "t"
-
-[team]
-vehicles = 3
-
-[guidance]
-k = [0.002, 0.002, 0.002]
-kc = [0.02, 0.01]
-v = [0.0, -1.0]
-vc = 15.0
-"""
-
-
-def _write(tmp_path: Path, text: str) -> Path:
-    p = tmp_path / "m.toml"
-    p.write_text(text)
-    return p
+from missions.config.kinds import FieldKind, GraphKind
 
 
 def test_bundled_mission_is_the_papers() -> None:
@@ -59,7 +40,7 @@ def test_bundled_mission_is_the_papers() -> None:
 
 
 def test_minimal_file_gets_every_default(tmp_path: Path) -> None:
-    m = load_flight(_write(tmp_path, MINIMAL))
+    m = load_flight(write_file(tmp_path, MINIMAL))
     assert m.vehicles == 3 and m.duration_s == 400.0 and m.settle_s == 50.0 and m.log_rate_hz == 5.0
     assert m.spread is SpreadKind.EVEN and m.formation_samples == 100 and not m.closed
     assert parse_flight(m.to_dict()).to_dict() == m.to_dict()  # the summary's copy reads back
@@ -71,7 +52,7 @@ def test_minimal_file_gets_every_default(tmp_path: Path) -> None:
     ("[team]\nvehicles = 3\nwings = 2\n", "team.wings", "unknown key"),
     ('[team]\nvehicles = 3\ngraph = "star"\n', "team.graph", "unknown value 'star'"),
     ("[guidance]\nk = [0.002, 0.002]\nkc = [0.02, 0.01]\nv = [0.0, -1.0]\nvc = 15.0\n", "guidance.k",
-     "expected 3 entries"),
+     "expected 3 numbers"),
     ("[guidance]\nk = [0.002, 0.002, 0.002]\nkc = [0.02, 0.01]\nv = [0.0, 0.0]\nvc = 15.0\n", "guidance.v",
      "must not be all zero"),
     ("[guidance]\nk = [0.002, 0.002, 0.002]\nkc = [0.02, 0.01]\nv = [0.0, -1.0]\n", "guidance.vc",
@@ -96,7 +77,7 @@ def test_minimal_file_gets_every_default(tmp_path: Path) -> None:
     ("[surface]\nreference = [[0, 0, 0], [0, 0, 0], [1, 0, 0]]\n", "surface.reference",
      "cannot build the surface"),
     ('[surface]\nformation = "square"\n', "surface.formation", "unknown value"),
-    ('[formation]\nkind = "offsets"\nd1 = [0, 0]\nd2 = [0, 1, 2]\n', "formation.d1", "expected 3 entries"),
+    ('[formation]\nkind = "offsets"\nd1 = [0, 0]\nd2 = [0, 1, 2]\n', "formation.d1", "expected 3 numbers"),
     ("[sim]\nturbulence_severity = 9\n", "sim.turbulence_severity", "within [0, 7]"),
     ("[sim]\nwind_ned_m_s = [0, 150, 0]\n", "sim.wind_ned_m_s", "within ±100 m/s"),
     ("[log]\nrate_hz = 0\n", "log.rate_hz", "must be > 0"),
@@ -108,7 +89,7 @@ def test_bad_files_name_file_key_and_reason(tmp_path: Path, patch: str, key: str
         start = base.index(table)
         nxt = base.find("\n[", start + 1)
         base = base[:start] + (base[nxt + 1:] if nxt >= 0 else "")
-    p = _write(tmp_path, base + "\n" + patch)
+    p = write_file(tmp_path, base + "\n" + patch)
     with pytest.raises(FlightConfigError) as ei:
         load_flight(p)
     e = ei.value
@@ -120,7 +101,7 @@ def test_bad_files_name_file_key_and_reason(tmp_path: Path, patch: str, key: str
 def test_a_missing_required_table_is_named(tmp_path: Path, table: str) -> None:
     start = MINIMAL.index(f"[{table}]")
     nxt = MINIMAL.find("\n[", start + 1)
-    p = _write(tmp_path, MINIMAL[:start] + (MINIMAL[nxt + 1:] if nxt >= 0 else ""))
+    p = write_file(tmp_path, MINIMAL[:start] + (MINIMAL[nxt + 1:] if nxt >= 0 else ""))
     with pytest.raises(FlightConfigError) as ei:
         load_flight(p)
     assert ei.value.key == table and ei.value.reason == "missing required table"
@@ -130,7 +111,7 @@ def test_unreadable_and_malformed_files(tmp_path: Path) -> None:
     with pytest.raises(FlightConfigError, match=r"\(file\): cannot read"):
         load_flight(tmp_path / "missing.toml")
     with pytest.raises(FlightConfigError, match=r"\(syntax\)"):
-        load_flight(_write(tmp_path, "[mission\nname = 1"))
+        load_flight(write_file(tmp_path, "[mission\nname = 1"))
 
 
 def test_wind_override_is_bounded_like_the_world() -> None:
@@ -143,7 +124,8 @@ def test_wind_override_is_bounded_like_the_world() -> None:
 def test_overrides_are_validated() -> None:
     m = load_flight(resolve_mission("sitl_8vtol"))
     for kw, key in (({"vehicles": 9}, "--vehicles"), ({"vehicles": 0}, "--vehicles"),
-                    ({"duration_s": 0.0}, "--duration"), ({"seed": -1}, "--seed"),
+                    ({"duration_s": 0.0}, "--duration"), ({"duration_s": True}, "--duration"),
+                    ({"seed": -1}, "--seed"),
                     ({"wind_ned_m_s": (1.0, float("nan"), 0.0)}, "--wind")):
         with pytest.raises(FlightConfigError, match=key):
             m.with_overrides(**kw)  # type: ignore[arg-type]
@@ -154,7 +136,7 @@ def test_overrides_are_validated() -> None:
 
 
 def test_cli_refuses_a_bad_file_before_flying(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    p = _write(tmp_path, replace_once(MINIMAL, "vc = 15.0", "vc = -1.0"))
+    p = write_file(tmp_path, replace_once(MINIMAL, "vc = 15.0", "vc = -1.0"))
     out = tmp_path / "run"
     assert main(["run", str(p), "--out", str(out), "--quiet"]) == 1
     err = capsys.readouterr().err

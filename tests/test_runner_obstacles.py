@@ -11,14 +11,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import replace_once
+from helpers import MINIMAL_FLIGHT as MINIMAL
+from helpers import replace_once, write_file
 
 from guidance.obstacles import Box, Sphere, VerticalCylinder, signed_distances
 from guidance.planning import surface_clearance
 from missions.cli import main
-from missions.compare import draw_obstacles_3d, draw_obstacles_top, format_table, load_run, write_plots
+from missions.compare import format_table, load_run
 from missions.config.flight import FlightConfigError, load_flight, parse_flight, resolve_mission
-from missions.logs import SUMMARY_KEYS, RunStatus, _MetricsAccumulator
+from missions.logs import SUMMARY_KEYS, MetricsAccumulator, RunStatus
+from missions.plots.flight import write_plots
+from missions.plots.obstacles import draw_obstacles_3d, draw_obstacles_top
 from missions.runner import PlanNotClearError, fly
 
 # 3 vehicles, formation long enough to pass every obstacle once: the tower (≈ 37 s), the balloon,
@@ -26,19 +29,6 @@ from missions.runner import PlanNotClearError, fly
 N, DURATION = 3, 170.0
 OBSTACLES = {"gate-north", "gate-south", "tower", "hangar", "balloon"}
 
-MINIMAL = """
-[mission]
-name = "t"
-
-[team]
-vehicles = 3
-
-[guidance]
-k = [0.002, 0.002, 0.002]
-kc = [0.02, 0.01]
-v = [0.0, -1.0]
-vc = 15.0
-"""
 PLANNING = """
 [planning]
 spacing_m = 3.0
@@ -52,12 +42,6 @@ center = [605.0, -43.0]
 radius = 4.0
 z_max = 160.0
 """
-
-
-def _write(tmp_path: Path, text: str) -> Path:
-    p = tmp_path / "m.toml"
-    p.write_text(text)
-    return p
 
 
 @pytest.fixture(scope="module")
@@ -169,7 +153,7 @@ def test_compare_of_an_obstacle_run_draws_and_tables_them(run_dir: Path, summary
 
 
 def test_no_obstacles_no_obstacle_metrics() -> None:
-    acc = _MetricsAccumulator(2)
+    acc = MetricsAccumulator(2)
     assert not {k for k in acc.result((0.0, 1.0)).to_dict((0.0, 1.0)) if "obstacle" in k}
 
 
@@ -193,7 +177,7 @@ def test_no_obstacles_no_obstacle_metrics() -> None:
 ])
 def test_bad_obstacle_tables_name_file_key_and_reason(tmp_path: Path, patch: str, key: str,
                                                       reason: str) -> None:
-    p = _write(tmp_path, MINIMAL + patch)
+    p = write_file(tmp_path, MINIMAL + patch)
     with pytest.raises(FlightConfigError) as ei:
         load_flight(p)
     e = ei.value
@@ -202,7 +186,8 @@ def test_bad_obstacle_tables_name_file_key_and_reason(tmp_path: Path, patch: str
 
 
 def test_planned_closure_must_be_the_flown_one(tmp_path: Path) -> None:
-    p = _write(tmp_path, MINIMAL + "[surface]\nclosed = true\n" + PLANNING)  # appendix-b: open in [planning]
+    # appendix-b: open in [planning]
+    p = write_file(tmp_path, MINIMAL + "[surface]\nclosed = true\n" + PLANNING)
     with pytest.raises(FlightConfigError, match=r"planning\.closed: must equal surface\.closed = true"):
         load_flight(p)
 
@@ -210,7 +195,7 @@ def test_planned_closure_must_be_the_flown_one(tmp_path: Path) -> None:
 def test_a_plan_that_is_not_clear_is_not_flown(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # a pylon on the reference: no k >= k_min, β can clear it (Remark 5 step 1)
     on_route = replace_once(TOWER, "[605.0, -43.0]", "[440.0, -40.0]")
-    p = _write(tmp_path, MINIMAL + PLANNING + "max_iterations = 10\n" + on_route)
+    p = write_file(tmp_path, MINIMAL + PLANNING + "max_iterations = 10\n" + on_route)
     m = load_flight(p)
     out = tmp_path / "run"
     with pytest.raises(PlanNotClearError, match=r"does not clear the obstacles.*not flying"):
@@ -220,3 +205,32 @@ def test_a_plan_that_is_not_clear_is_not_flown(tmp_path: Path, capsys: pytest.Ca
     err = capsys.readouterr().err
     assert "dngvf run: error:" in err and "infeasible" in err and "pylon" in err
     assert not out.exists()
+
+
+def test_a_mission_is_planned_once_and_the_plan_passed_on(tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    # nothing is cached: each caller that has the plan passes it on, so `dngvf run` and fly() plan once
+    import missions.config.flight as flight_config
+    from missions.runner import make_plan
+
+    calls: list[int] = []
+    real = flight_config.plan_surface
+
+    def counting(*args: object, **kwargs: object) -> object:
+        calls.append(1)
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(flight_config, "plan_surface", counting)
+    on_route = replace_once(TOWER, "[605.0, -43.0]", "[440.0, -40.0]")
+    p = write_file(tmp_path, MINIMAL + PLANNING + "max_iterations = 2\n" + on_route)
+    m = load_flight(p)
+    with pytest.raises(PlanNotClearError):
+        fly(m, tmp_path / "run")
+    assert len(calls) == 1
+    assert main(["run", str(p), "--out", str(tmp_path / "run"), "--quiet"]) == 1
+    assert len(calls) == 2
+    planned = m.planned()
+    assert len(calls) == 3 and planned is not None
+    assert m.flown_surface(planned) is planned.surface and len(calls) == 3  # given: not planned again
+    assert make_plan(m, planned).guidance.surface is planned.surface and len(calls) == 3
+    assert m.planned() is not planned and len(calls) == 4  # no hidden cache: each call plans anew

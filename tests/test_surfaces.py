@@ -47,7 +47,7 @@ def test_check_surface_catches_bad_surfaces():
     "make, err",
     [
         (lambda: g.Cylinder(radius=0.0), g.ParameterError),
-        (lambda: g.Torus(3.0, 5.0), g.ShapeError),
+        (lambda: g.Torus(3.0, 5.0), g.ParameterError),  # radii out of range: a value, not a shape
         (lambda: g.Plane(u=(1, 0, 0), w=(2, 0, 0)), g.ShapeError),
         (lambda: g.Cylinder().f(np.zeros((3, 3))), g.ShapeError),
         (lambda: g.Torus().jacobian(np.full((2, 2), np.inf)), g.NonFiniteError),

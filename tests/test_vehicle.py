@@ -256,7 +256,7 @@ def test_hold_after_transition_is_a_loiter_circle() -> None:
     v = w.vehicle(0)
     alt0 = _alt(w.state(0))
     w.run_for(60.0)
-    c = v._loiter_c
+    c = v.navigator.loiter_center
     radii = []
     for _ in range(100):
         w.run_for(0.2)
@@ -318,7 +318,7 @@ def test_bad_attitude_setpoints_are_refused(q: object, thrust: object, msg: str)
     w.set_attitude_target(0, (1.0, 0.0, 0.0, 0.0), 0.6)
     with pytest.raises(SetpointError, match=msg.replace("[", r"\[").replace("]", r"\]")):
         w.set_attitude_target(0, q, thrust)  # type: ignore[arg-type]
-    assert w.vehicle(0)._sp_att == (0.0, 0.0, 0.0, 0.6)  # the last good setpoint stands
+    assert w.vehicle(0).offboard.attitude == (0.0, 0.0, 0.0, 0.6)  # the last good setpoint stands
     w.run_for(1.0)
     assert math.isfinite(w.state(0).airspeed_m_s)
 
@@ -331,7 +331,7 @@ def test_bad_position_setpoints_are_refused(kw: dict[str, object]) -> None:
     w = World(WorldConfig())
     with pytest.raises(SetpointError):
         w.set_position_target(0, **kw)  # type: ignore[arg-type]
-    assert w.vehicle(0)._sp_pv is None
+    assert w.vehicle(0).offboard.position is None
     w.step()
 
 
@@ -383,9 +383,10 @@ def test_numpy_setpoints_are_accepted() -> None:
     w = _cruise_world()
     w.set_attitude_target(0, np.array(euler_to_quat(0.0, 0.05, 0.0), dtype=np.float32).astype(np.float64),
                           np.float32(0.6))
-    assert w.vehicle(0)._sp_att is not None and w.vehicle(0)._sp_att[3] == pytest.approx(0.6)
+    att = w.vehicle(0).offboard.attitude
+    assert att is not None and att[3] == pytest.approx(0.6)
     w.set_position_target(0, velocity_ned=np.array([1.0, 0.0, 0.0], dtype=np.float32), yaw=np.float32(0.1))
-    assert w.vehicle(0)._sp_pv[1] == (1.0, 0.0, 0.0)
+    assert w.vehicle(0).offboard.position[1] == (1.0, 0.0, 0.0)
 
 
 def test_a_non_finite_aircraft_state_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -398,3 +399,18 @@ def test_a_non_finite_aircraft_state_is_a_clear_error(monkeypatch: pytest.Monkey
     monkeypatch.setattr(ac, "attitude_rates", lambda: (math.nan, *real()[1:]))
     with pytest.raises(SimDivergedError, match=r"quadplane at t = .* non-finite state \(roll must be finite"):
         w.run_for(0.1)
+
+
+def test_new_parameters_reach_every_part() -> None:
+    v = World(WorldConfig()).vehicle(0)
+    v.params = dataclasses.replace(v.params, com_of_loss_t=2.5, rtl_return_alt=40.0, idle_thr=0.1)
+    assert v.commander.params is v.navigator.params is v.controllers.params is v.params
+    assert v.params.com_of_loss_t == 2.5
+
+
+def test_firmware_defaults_are_the_airframe_set() -> None:
+    """The simulated firmware flies autopilot.AirframeParams' trims, the set the flight client uses."""
+    from autopilot import AirframeParams
+
+    a, v = AirframeParams(), VehicleParams()
+    assert (v.tecs, v.fw_attitude, v.mc_position) == (a.tecs, a.fw_attitude, a.mc_position)

@@ -9,7 +9,8 @@ import sys
 import time
 from pathlib import Path
 
-from missions.config.kinematic import FieldKind, MissionConfig, load_mission
+from missions.config.kinds import FieldKind
+from missions.config.kinematic import MissionConfig, load_mission
 from missions.errors import CommandLineError
 from missions.experiments import PAPER_TABLE_I, MethodRun, mission_path, run_fields, with_seed
 
@@ -32,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="use this mission file instead of missions/ablation-<formation>.toml")
     p.add_argument("--jobs", type=int, default=min(4, os.cpu_count() or 1),
                    help="processes to spread the four fields over (default: CPU count, max 4)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars (they show on a terminal only)")
     p.set_defaults(func=run_ablation)
 
 
@@ -47,7 +49,7 @@ def run_ablation(args: argparse.Namespace) -> int:
           f"{cfg.initial.seed}; running {len(cfg.fields)} fields on {args.jobs} process(es)",
           file=sys.stderr)
     start = time.perf_counter()
-    runs = run_fields(cfg, jobs=args.jobs)
+    runs = run_fields(cfg, jobs=args.jobs, show_progress=not args.quiet)
     total = time.perf_counter() - start
     print(format_table(cfg, runs, paper=path.name == "ablation-taes.toml"))
     print(f"wall time {total:.1f} s", file=sys.stderr)

@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from missions.compare import check_outputs, format_table, load_run, write_json, write_plots
+from missions.compare import check_outputs, format_table, load_run, write_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,6 +32,8 @@ def compare(dirs: list[Path], plots: Path | None = None, json_path: Path | None 
     if json_path is not None:
         print(f"wrote {write_json(json_path, runs)}", file=sys.stderr)
     if plots is not None:
+        from missions.plots.flight import write_plots  # matplotlib only when figures are asked for
+
         for p in write_plots(plots, runs):
             print(f"wrote {p}", file=sys.stderr)
     return 0

@@ -10,6 +10,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import guidance as g
+from missions.config.toml import is_positive_number
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,8 +25,8 @@ def run_demo(args: argparse.Namespace) -> int:
     n = args.robots
     if n < 2:
         raise g.ParameterError(f"--robots must be >= 2, got {n}")
-    if not args.duration > 0:
-        raise g.ParameterError(f"--duration must be > 0, got {args.duration}")
+    if not is_positive_number(args.duration):
+        raise g.ParameterError(f"--duration must be a finite number > 0, got {args.duration}")
     surface = g.Torus(major_radius=30.0, minor_radius=10.0)
     graph = g.Graph.ring(n)
     formation = g.Formation.from_offsets(np.zeros(n), np.linspace(0, 2 * np.pi, n, endpoint=False))

@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 from missions.cli.ablation import format_table, write_json
-from missions.config.kinematic import FieldKind, MissionConfig, MissionConfigError, load_mission
+from missions.config.kinds import FieldKind
+from missions.config.kinematic import MissionConfig, MissionConfigError, load_mission
 from missions.experiments import MethodRun, run_fields, with_seed
 
 
@@ -23,6 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", type=Path, metavar="PATH", help="write the averages as JSON")
     p.add_argument("--plots", type=Path, metavar="DIR", help="write PNG figures into DIR")
     p.add_argument("--jobs", type=int, default=1, help="processes to spread the fields over")
+    p.add_argument("--quiet", action="store_true", help="no progress bars (they show on a terminal only)")
     p.set_defaults(func=run_kinematic)
 
 
@@ -42,7 +44,7 @@ def run_kinematic(args: argparse.Namespace) -> int:
     if args.plots is not None:
         args.plots.mkdir(parents=True, exist_ok=True)
     print(f"{cfg.name}: {cfg.description}", file=sys.stderr)
-    runs = run_fields(cfg, fields, jobs=max(1, args.jobs))
+    runs = run_fields(cfg, fields, jobs=max(1, args.jobs), show_progress=not args.quiet)
     print(format_table(cfg, runs, paper=False))
     if args.json is not None:
         write_json(args.json, cfg, runs)

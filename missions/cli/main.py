@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from autopilot.errors import AutopilotError
 from guidance.errors import GuidanceError
 from missions.compare import CompareError
-from missions.config.kinematic import MissionConfigError
+from missions.config.toml import ConfigError
 from missions.errors import CommandLineError
 from missions.logs import RunDirExistsError
 from missions.runner import RunnerError
@@ -35,7 +35,7 @@ COMMAND_MODULES = [
 # The project's own input errors: a bad mission file or option, a run directory that exists, a result
 # directory that is not one; each message names the input. They end with one line and exit status 1.
 USER_ERRORS: tuple[type[Exception], ...] = (
-    CommandLineError, MissionConfigError, RunnerError, RunDirExistsError, CompareError,
+    CommandLineError, ConfigError, RunnerError, RunDirExistsError, CompareError,
     GuidanceError, AutopilotError, SimError,
 )
 # OSErrors about a path or address the user gave (the message names it); any other OSError is not

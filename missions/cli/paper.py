@@ -19,13 +19,13 @@ from missions.cli.compare import compare
 from missions.cli.run import (
     DEFAULT_MISSION,
     INCOMPLETE,
-    ProgressBar,
+    FlightBar,
     add_flight_options,
     interrupted,
     load_with_overrides,
 )
 from missions.config.flight import FlightMission
-from missions.config.kinematic import FieldKind
+from missions.config.kinds import FieldKind
 from missions.errors import CommandLineError
 from missions.logs import prepare_run_dir
 from missions.runner import Terminated, fly, sigterm_interrupts
@@ -50,8 +50,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_paper)
 
 
-def _fly(mission: FlightMission, out: Path) -> dict[str, Any]:
-    return fly(mission, out, progress=ProgressBar(mission.field.value, sys.stderr)).summary
+def _fly(mission: FlightMission, out: Path, quiet: bool = False,
+         position: int | None = None) -> dict[str, Any]:
+    progress = FlightBar(mission.field.value, quiet=quiet, position=position)
+    try:
+        return fly(mission, out, progress=progress).summary
+    finally:
+        progress.close()
 
 
 _flying: list[bool] = []  # in a pool worker: non-empty while a flight is under way
@@ -69,11 +74,11 @@ def _worker_sigterm(signum: int, frame: object) -> None:
         raise Terminated()
 
 
-def _fly_one(mission: FlightMission, out: Path) -> dict[str, Any]:
+def _fly_one(mission: FlightMission, out: Path, quiet: bool, position: int) -> dict[str, Any]:
     """One flight in a pool worker: an interruption ends it with its logs closed, not a traceback."""
     _flying.append(True)
     try:
-        return _fly(mission, out)
+        return _fly(mission, out, quiet, position)  # each flight's bar on its own line
     except KeyboardInterrupt:
         return {"status": "interrupted", "complete": False}
     finally:
@@ -93,12 +98,13 @@ def run_paper(args: argparse.Namespace) -> int:
     try:
         with sigterm_interrupts():
             if jobs == 1:  # an interruption stops here: the next flight is not started
-                summaries = [_fly(m, d) for m, d in zip(missions, dirs, strict=True)]
+                summaries = [_fly(m, d, args.quiet) for m, d in zip(missions, dirs, strict=True)]
             else:
                 # fresh interpreters: each flight owns its JSBSim instances and its core
                 ctx = multiprocessing.get_context("spawn")
                 with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init) as pool:
-                    futs = [pool.submit(_fly_one, m, d) for m, d in zip(missions, dirs, strict=True)]
+                    futs = [pool.submit(_fly_one, m, d, args.quiet, i)
+                            for i, (m, d) in enumerate(zip(missions, dirs, strict=True))]
                     try:
                         summaries = [f.result() for f in futs]
                     except Terminated:  # Ctrl-C reaches the workers from the terminal; SIGTERM does not

@@ -17,6 +17,7 @@ from guidance.planning import PlanResult, plan_surface
 from missions.config.plan import PlanConfig, load_plan
 from missions.data import PLANS_DIR
 from missions.errors import CommandLineError
+from missions.progress import bar
 
 NOT_CLEAR = 3
 PLOT_SUFFIXES = ("top", "3d", "profiles", "clearance")  # NAME-<suffix>.png, missions/plots/planning.py
@@ -56,6 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", type=Path, metavar="PATH",
                    help="write the result as JSON (refused if PATH exists)")
     p.add_argument("--max-iterations", type=int, metavar="N", help="override planning.max_iterations")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (it shows on a terminal only)")
     p.set_defaults(func=run_plan)
 
 
@@ -79,7 +81,13 @@ def run_plan(args: argparse.Namespace) -> int:
         st = replace(st, max_iterations=args.max_iterations)
     print(f"{cfg.name}: {len(cfg.obstacles)} obstacles, d_safe {st.d_safe:g} m, "
           f"k in [{st.k_min:g}, {st.k_max:g}], |β| <= {math.degrees(st.beta_max):g}°", file=sys.stderr)
-    res = plan_surface(cfg.build_reference(), cfg.build_formation(), cfg.obstacles, st)
+    with bar(f"{cfg.name}: planning", None, unit=" iterations", quiet=args.quiet) as progress:
+
+        def iterated(i: int) -> None:
+            progress.update(i - progress.n)
+
+        res = plan_surface(cfg.build_reference(), cfg.build_formation(), cfg.obstacles, st,
+                           progress=iterated)
     print(format_report(cfg, res))
     if args.json is not None:
         write_json(args.json, cfg, res)

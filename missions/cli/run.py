@@ -10,19 +10,19 @@ kept and flushed, the summary marked ``interrupted``).
 from __future__ import annotations
 
 import argparse
-import math
 import socket
 import sys
-import time
 from pathlib import Path
 from typing import TextIO
 
-from missions.cli.sim import _wind
+from missions.cli.options import wind_ned
 from missions.client import Stage
 from missions.config.flight import FlightMission, load_flight, resolve_mission
-from missions.config.kinematic import FieldKind
+from missions.config.kinds import FieldKind
+from missions.config.toml import is_positive_number
 from missions.errors import CommandLineError
 from missions.logs import RunStatus, prepare_run_dir
+from missions.progress import bar
 from missions.runner import (
     Progress,
     RunResult,
@@ -40,45 +40,30 @@ TERMINATED = 143  # SIGTERM (128 + SIGTERM): stopped as on Ctrl-C, told apart by
 DEFAULT_MISSION = "sitl_8vtol"
 
 
-class ProgressBar:
-    """A one-line progress bar on a terminal (``\\r`` updates); elsewhere one line per 10 %."""
+class FlightBar:
+    """A runner ``progress`` callback drawing a tqdm bar (see :mod:`missions.progress`): the share of
+    formation flight flown, the stage and the flight time."""
 
-    def __init__(self, label: str, stream: TextIO | None = None, width: int = 30) -> None:
-        self.label, self.width = label, width
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._last = -1.0
-        self._last_stage: Stage | None = None
-        self._wall = 0.0
+    def __init__(self, label: str, *, quiet: bool = False, position: int | None = None) -> None:
+        self._bar = bar(label, 100.0, quiet=quiet, position=position)  # position: its line among bars
 
     def __call__(self, p: Progress) -> None:
-        if self.tty:
-            now = time.monotonic()
-            if now - self._wall < 0.1 and p.stage is self._last_stage and p.formation_fraction < 1:
-                return
-            self._wall = now
-            filled = round(self.width * p.formation_fraction)
-            bar = "#" * filled + "." * (self.width - filled)
-            end = "\n" if p.stage is Stage.DONE else ""
-            print(f"\r{self.label} [{bar}] {100 * p.formation_fraction:5.1f}%  {p.stage.value:<10} "
-                  f"t = {p.time_s:6.1f} s", end=end, file=self.stream, flush=True)
-        elif p.stage is Stage.GUIDANCE:
-            step = math.floor(10 * p.formation_fraction) / 10
-            if step > self._last:
-                self._last = step
-                print(f"{self.label}: formation {100 * step:3.0f}% (t = {p.time_s:.1f} s)",
-                      file=self.stream, flush=True)
-        elif p.stage is not self._last_stage:
-            print(f"{self.label}: {p.stage.value} (t = {p.time_s:.1f} s)", file=self.stream, flush=True)
-        self._last_stage = p.stage
+        self._bar.set_postfix_str(f"{p.stage.value} t = {p.time_s:.1f} s", refresh=False)
+        self._bar.update(100.0 * p.formation_fraction - self._bar.n)
+        if p.stage is Stage.DONE:
+            self._bar.close()
+
+    def close(self) -> None:
+        self._bar.close()
 
 
 def add_flight_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, metavar="S", help="seconds of formation flight")
     p.add_argument("--vehicles", type=int, metavar="N", help="fly the mission's first N vehicles")
     p.add_argument("--seed", type=int, metavar="S", help="simulation seed (turbulence)")
-    p.add_argument("--wind", type=_wind, metavar="N,E,D",
+    p.add_argument("--wind", type=wind_ned, metavar="N,E,D",
                    help="steady wind (air-mass velocity, NED, m/s), e.g. 3,0,0; in-process only")
+    p.add_argument("--quiet", action="store_true", help="no progress bars (they show on a terminal only)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -101,7 +86,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--connect-timeout", type=float, metavar="S",
                    help="seconds (link time) to wait for every vehicle's first HEARTBEAT and position "
                    "(default 30)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run_run)
 
 
@@ -155,12 +139,18 @@ def run_run(args: argparse.Namespace) -> int:
                                    f"({exc.strerror})") from exc
         if args.wind:
             raise CommandLineError("--wind applies to in-process flights only (the endpoint owns its air)")
-    if not (math.isfinite(args.time_scale) and args.time_scale > 0):
+    if not is_positive_number(args.time_scale):
         raise CommandLineError(f"--time-scale must be > 0, got {args.time_scale}")
-    if args.connect_timeout is not None and not (math.isfinite(args.connect_timeout)
-                                                 and args.connect_timeout > 0):
+    if args.connect_timeout is not None and not is_positive_number(args.connect_timeout):
         raise CommandLineError(f"--connect-timeout must be > 0, got {args.connect_timeout}")
-    planned = plan_flight(mission)  # with obstacles: plan first, refuse an unclear plan (exit 1)
+    # with obstacles: plan first (once: the plan is passed on), refuse an unclear plan (exit 1)
+    with bar(f"{mission.name}: planning", None, unit=" iterations",
+             quiet=args.quiet or mission.plan is None) as planning:
+
+        def iterated(i: int) -> None:
+            planning.update(i - planning.n)
+
+        planned = plan_flight(mission, iterated)
     if planned is not None and not args.quiet:
         r = planned.result
         print(f"planned {len(mission.obstacles)} obstacles: {r.iterations} iterations, min clearance "
@@ -168,12 +158,14 @@ def run_run(args: argparse.Namespace) -> int:
               f"{planned.flown_min_clearance_m:.2f} m), d_safe {r.d_safe:g} m, {r.wall_s:.1f} s",
               file=sys.stderr)
     prepare_run_dir(args.out)
-    bar = None if args.quiet else ProgressBar(mission.field.value)
+    progress = FlightBar(mission.field.value, quiet=args.quiet)
     try:
         with sigterm_interrupts():
-            res = fly(mission, args.out, endpoint=args.endpoint, time_scale=args.time_scale, progress=bar,
-                      connect_timeout_s=args.connect_timeout)
+            res = fly(mission, args.out, endpoint=args.endpoint, time_scale=args.time_scale,
+                      progress=progress, connect_timeout_s=args.connect_timeout, planned=planned)
     except KeyboardInterrupt as exc:
         return interrupted(exc, f"logs kept in {args.out} (summary marked incomplete)")
+    finally:
+        progress.close()
     report(res)
     return 0 if res.status is RunStatus.COMPLETE else INCOMPLETE

@@ -7,52 +7,14 @@ import math
 import signal
 import socket
 import sys
-from collections.abc import Callable
 from dataclasses import fields
 from typing import Any, NoReturn
 
+from missions.cli.options import int_in, positive_float, wind_ned
 from missions.errors import CommandLineError
 from sim.endpoint import StreamRates
 from sim.server import ServerConfig, SimServer
-from sim.world import MAX_WIND_M_S, WorldConfig  # the bound on each --wind component is the world's
-
-
-def _wind(text: str) -> tuple[float, float, float]:
-    bad = f"must be NORTH,EAST,DOWN in m/s (each finite, |x| <= {MAX_WIND_M_S:g}), got {text!r}"
-    try:
-        parts = tuple(float(x) for x in text.replace(" ", "").split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(bad) from None
-    if len(parts) != 3 or not all(math.isfinite(x) and abs(x) <= MAX_WIND_M_S for x in parts):
-        raise argparse.ArgumentTypeError(bad)
-    return parts
-
-
-def _int_in(lo: int, hi: int) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            v = lo - 1
-        if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"must be an integer in [{lo}, {hi}], got {text!r}")
-        return v
-
-    return parse
-
-
-def _positive(hi: float = math.inf) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            v = math.nan
-        if not (math.isfinite(v) and 0.0 < v <= hi):
-            within = "a finite number > 0" if math.isinf(hi) else f"a number in (0, {hi:g}]"
-            raise argparse.ArgumentTypeError(f"must be {within}, got {text!r}")
-        return v
-
-    return parse
+from sim.world import MAX_WIND_M_S, WorldConfig
 
 
 def _host(text: str) -> str:
@@ -109,29 +71,29 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "sends from BIND:(LOCAL_PORT+i) to REMOTE:(PORT+i), answering whoever "
                                    "talks to it.")
     p.__class__ = _OneLineParser  # this subcommand's parser only (add_parser builds the parent's class)
-    p.add_argument("--vehicles", type=_int_in(1, 255), default=1,
+    p.add_argument("--vehicles", type=int_in(1, 255), default=1,
                    help="number of vehicles, 1..255 (system ids 1..N; default 1)")
-    p.add_argument("--port", type=_int_in(1, 65535), default=14540,
+    p.add_argument("--port", type=int_in(1, 65535), default=14540,
                    help="client port of vehicle 0 (default 14540)")
-    p.add_argument("--local-port", type=_int_in(1, 65535), default=14580,
+    p.add_argument("--local-port", type=int_in(1, 65535), default=14580,
                    help="local port of vehicle 0 (default 14580)")
     p.add_argument("--bind", type=_host, default="127.0.0.1",
                    help="address the endpoints bind (default 127.0.0.1)")
     p.add_argument("--remote", type=_host, default="127.0.0.1",
                    help="address telemetry goes to before anyone talks (default 127.0.0.1)")
-    p.add_argument("--speed", type=_positive(1000.0), default=1.0,
+    p.add_argument("--speed", type=positive_float(1000.0), default=1.0,
                    help="simulated seconds per real second, in (0, 1000] (default 1)")
-    p.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=0,
+    p.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0,
                    help="world seed (turbulence), 0..2^32-1 (default 0)")
-    p.add_argument("--wind", type=_wind, default=(0.0, 0.0, 0.0), metavar="N,E,D",
+    p.add_argument("--wind", type=wind_ned, default=(0.0, 0.0, 0.0), metavar="N,E,D",
                    help=f"steady wind (air-mass velocity, NED, m/s, |each| <= {MAX_WIND_M_S:g}), e.g. 3,0,0")
-    p.add_argument("--spacing", type=_positive(), default=10.0,
+    p.add_argument("--spacing", type=positive_float(), default=10.0,
                    help="vehicles start this far apart along east (m, default 10)")
     p.add_argument("--rate", type=_rate, action="append", default=[], metavar="NAME=HZ",
                    help="telemetry rate override (simulated Hz), e.g. attitude=50; repeatable")
     p.add_argument("--signing-key", type=_key, default=None, metavar="HEX",
                    help="MAVLink 2 signing key (64 hex digits); unsigned packets are then rejected")
-    p.add_argument("--duration", type=_positive(), default=None,
+    p.add_argument("--duration", type=positive_float(), default=None,
                    help="stop after this much simulated time (s; default: until interrupted)")
     p.set_defaults(func=run)
 

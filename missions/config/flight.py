@@ -20,15 +20,16 @@ Layout (every key with its default in ``docs/missions.md``)::
                  read by missions/config/plan.py (docs/planning.md). planning.reference, closed and
                  formation_radius must describe [surface]'s strip: the surface flown is the one planned.
 
-Any problem raises :class:`FlightConfigError` (a :class:`~missions.config.MissionConfigError`) naming
+Any problem raises :class:`FlightConfigError` (a :class:`~missions.config.toml.ConfigError`) naming
 the file, the key and the reason; the surface is built while loading, so a bad curve fails here too.
+Planning takes seconds and is not cached: :meth:`FlightMission.planned` plans on each call, so a
+caller plans once and passes the :class:`PlannedFlight` on (``flown_surface(planned)``).
 """
 
 from __future__ import annotations
 
-import functools
 import math
-import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from enum import Enum
 from pathlib import Path
@@ -37,14 +38,15 @@ from typing import Any
 import numpy as np
 
 import guidance as g
+from autopilot.modes import MAX_WIND_M_S
 from guidance.curves import Circle, Curve, HermiteCurve, fitted_circle
 from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from guidance.planning import PlanResult, plan_surface, surface_clearance
 from guidance.ptframe import APPENDIX_B_POINTS, PTFrameSurface
-from missions.config.kinematic import FieldKind, GraphKind, MissionConfigError, _Table
+from missions.config.kinds import FieldKind, GraphKind
 from missions.config.plan import PlanConfig, PlanConfigError, parse_plan, point3
+from missions.config.toml import ConfigError, Table, is_number, is_positive_number, load_toml
 from missions.data import MISSIONS_DIR
-from sim.world import MAX_WIND_M_S
 
 __all__ = [
     "MISSIONS_DIR",
@@ -57,16 +59,18 @@ __all__ = [
     "TurbulenceKind",
     "load_flight",
     "parse_flight",
+    "plan_strip",
     "resolve_mission",
 ]
 
 
-
-class FlightConfigError(MissionConfigError):
-    """A flight mission file is malformed; the message names the file, the key and the reason."""
+class FlightConfigError(ConfigError):
+    """A flight mission file is malformed; the message is ``file: key: reason``."""
 
 
 class FormationCurve(Enum):
+    """The formation curve swept along the reference: the fitted circle of Appendix B or the analytic one."""
+
     # Appendix B: "obtained by fitting a circle", i.e. the Hermite fit (42) of circle samples, whose
     # parameter speed ‖Ff'‖ ≈ 0.1 m matches the reference's; "circle" is the analytic one (τf in rad,
     # ‖Ff'‖ = radius), see docs/missions.md for what that does to the decoupled fields
@@ -75,16 +79,22 @@ class FormationCurve(Enum):
 
 
 class SpreadKind(Enum):
+    """How the team is spread over the virtual coordinates (the Δ of the formation)."""
+
     EVEN = "even"  # Δ1 = 0, Δ2 spreads the team evenly along the (closed) formation curve
     OFFSETS = "offsets"  # per-vehicle offsets d1, d2 (Δ_k[i, j] = d_k[i] - d_k[j])
 
 
 class EndKind(Enum):
+    """What the vehicles do when the formation flight ends."""
+
     HOLD = "hold"
     RTL = "rtl"
 
 
 class TurbulenceKind(Enum):
+    """JSBSim's turbulence model for the simulated air (none by default)."""
+
     NONE = "none"
     MILSPEC = "milspec"
     TUSTIN = "tustin"
@@ -183,16 +193,17 @@ class FlightMission:
             form = fitted_circle(self.formation_radius, self.formation_samples)
         return PTFrameSurface(ref, form, scale=1.0, rotation=0.0, theta0=0.0)
 
-    def planned(self) -> PlannedFlight | None:
-        """The planned strip (computed once per mission and cached), None without [planning]."""
-        if self.plan is None:
-            return None
-        return _plan_flight(self.plan, self.formation_curve, self.formation_radius, self.formation_samples)
+    def planned(self, progress: Callable[[int], None] | None = None) -> PlannedFlight | None:
+        """The planned strip, None without [planning]; it plans on each call (seconds), calling
+        ``progress`` with the planner's iteration count."""
+        return plan_strip(self, progress)
 
-    def flown_surface(self) -> PTFrameSurface:
-        """The surface the vehicles fly: the planned one with [planning], else :meth:`build_surface`."""
-        p = self.planned()
-        return self.build_surface() if p is None else p.surface
+    def flown_surface(self, planned: PlannedFlight | None = None) -> PTFrameSurface:
+        """The surface the vehicles fly: ``planned``'s strip, else (planned now with [planning]) the
+        mission's plan, else :meth:`build_surface`."""
+        if planned is None:
+            planned = self.planned()
+        return self.build_surface() if planned is None else planned.surface
 
     def formation_period(self, surface: PTFrameSurface | None = None) -> float:
         s = surface if surface is not None else self.build_surface()
@@ -200,11 +211,7 @@ class FlightMission:
         return float(hi - lo)
 
     def build_graph(self) -> g.Graph:
-        if self.graph is GraphKind.RING:
-            return g.Graph.ring(self.vehicles)
-        if self.graph is GraphKind.DIRECTED_RING:
-            return g.Graph.ring(self.vehicles, directed=True)
-        return g.Graph.complete(self.vehicles)
+        return self.graph.build(self.vehicles)
 
     def build_formation(self, surface: PTFrameSurface | None = None) -> g.Formation:
         n = self.vehicles
@@ -233,7 +240,7 @@ class FlightMission:
                                         f"must be an integer in [1, {self.vehicles}], got {vehicles!r}")
             m = replace(m, vehicles=vehicles)  # the first N; an even spread re-spreads over N
         if duration_s is not None:
-            if not (isinstance(duration_s, int | float) and math.isfinite(duration_s) and duration_s > 0):
+            if not is_positive_number(duration_s):
                 raise FlightConfigError(self.path, "--duration", f"must be > 0, got {duration_s!r}")
             m = replace(m, duration_s=float(duration_s))
             if m.settle_s >= m.duration_s:
@@ -281,12 +288,18 @@ class FlightMission:
         }
 
 
-@functools.lru_cache(maxsize=8)  # planning takes ~1 s; runner, summary and plots share one plan
-def _plan_flight(plan: PlanConfig, curve: FormationCurve, radius: float, samples: int) -> PlannedFlight:
+def plan_strip(mission: FlightMission, progress: Callable[[int], None] | None = None) -> PlannedFlight | None:
+    """Plan the strip of a mission with [planning] around its obstacles (Remark 5), None without one;
+    it takes seconds, so callers plan once and pass the result on (``progress``: as plan_surface's)."""
+    plan = mission.plan
+    if plan is None:
+        return None
     st = plan.settings
     ref = plan.build_reference()
-    res = plan_surface(ref, plan.build_formation(), plan.obstacles, st)
-    form: Curve = Circle(radius) if curve is FormationCurve.CIRCLE else fitted_circle(radius, samples)
+    res = plan_surface(ref, plan.build_formation(), plan.obstacles, st, progress=progress)
+    radius, samples = mission.formation_radius, mission.formation_samples
+    form: Curve = (Circle(radius) if mission.formation_curve is FormationCurve.CIRCLE
+                   else fitted_circle(radius, samples))
     surface = PTFrameSurface(ref, form, scale=res.scale, rotation=res.rotation,
                              theta0=st.theta0, k_min=st.k_min)
     flown = math.inf
@@ -359,30 +372,7 @@ def resolve_mission(name: str | Path) -> Path:
 def load_flight(path: str | Path) -> FlightMission:
     """Read and validate the flight mission at ``path``; raises :class:`FlightConfigError`."""
     p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
-    except OSError as exc:
-        raise FlightConfigError(p, "(file)", f"cannot read: {exc.strerror or exc}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise FlightConfigError(p, "(syntax)", str(exc)) from exc
-    return parse_flight(data, p)
-
-
-class _T(_Table):
-    """missions.config.kinematic's typed table reader, raising :class:`FlightConfigError`."""
-
-    def error(self, name: str, reason: str) -> FlightConfigError:
-        return FlightConfigError(self.path, self.key(name), reason)
-
-    def sub(self, name: str, default: object = ...) -> _T:
-        if default is ... and name not in self.data:
-            self.seen.add(name)
-            raise self.error(name, "missing required table")
-        val = self.raw(name, default)
-        if not isinstance(val, dict):
-            raise self.error(name, f"must be a table, got {type(val).__name__}")
-        return _T(self.path, self.key(name), val)
+    return parse_flight(load_toml(p, FlightConfigError), p)
 
 
 def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> FlightMission:
@@ -390,24 +380,23 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
     p = Path(path)
     if not isinstance(data, dict):
         raise FlightConfigError(p, "(file)", "expected TOML tables")
-    top = _T(p, "", data)
+    top = Table(p, "", data, FlightConfigError)
 
-    mt = top.sub("mission")
+    mt = top.table("mission")
     name = mt.string("name")
     if not name.strip():
         raise mt.error("name", "must not be empty")
     description = mt.string("description", "")
     mt.done()
 
-    st = top.sub("surface", {})
+    st = top.table("surface", {})
     ref_raw = st.raw("reference", "appendix-b")
     if ref_raw == "appendix-b":
         reference = tuple(point3(row) for row in APPENDIX_B_POINTS)
         ref_name = "appendix-b"
     else:
         def numeric(row: object) -> bool:
-            return isinstance(row, list) and all(
-                isinstance(x, int | float) and not isinstance(x, bool) for x in row)
+            return isinstance(row, list) and all(is_number(x) for x in row)
 
         if not isinstance(ref_raw, list) or not all(numeric(row) for row in ref_raw):
             raise st.error("reference", f"expected \"appendix-b\" or a list of [x, y, z] points "
@@ -422,56 +411,55 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
         reference = tuple(point3(row) for row in arr)
         ref_name = "points"
     closed = st.boolean("closed", False)
-    formation_curve = st.enum("formation", FormationCurve, FormationCurve.CIRCLE_FIT)
+    formation_curve = st.choice("formation", FormationCurve, FormationCurve.CIRCLE_FIT)
     radius = st.number("formation_radius", 30.0, positive=True)
     samples = st.integer("formation_samples", 100, minimum=3)
     st.done()
 
-    tt = top.sub("team")
+    tt = top.table("team")
     vehicles = tt.integer("vehicles", minimum=1)
-    graph = tt.enum("graph", GraphKind, GraphKind.RING)
+    graph = tt.choice("graph", GraphKind, GraphKind.RING)
     columns = tt.integer("columns", 4, minimum=1)
     spacing = tt.number("spacing_m", 15.0, positive=True)
     heading = tt.number("heading_deg", 0.0)
     tt.done()
 
-    ft = top.sub("formation", {})
-    spread = ft.enum("kind", SpreadKind, SpreadKind.EVEN)
+    ft = top.table("formation", {})
+    spread = ft.choice("kind", SpreadKind, SpreadKind.EVEN)
     d1: tuple[float, ...] = ()
     d2: tuple[float, ...] = ()
     if spread is SpreadKind.OFFSETS:
-        d1 = ft.numbers("d1", length=vehicles)
-        d2 = ft.numbers("d2", length=vehicles)
+        d1 = ft.vector("d1", length=vehicles, fill=True)
+        d2 = ft.vector("d2", length=vehicles, fill=True)
     ft.done()
 
-    gt = top.sub("guidance")
-    field = gt.enum("field", FieldKind, FieldKind.DNGVF)
+    gt = top.table("guidance")
+    field = gt.choice("field", FieldKind, FieldKind.DNGVF)
     rate = gt.number("rate_hz", 5.0, positive=True)
-    k = gt.numbers("k", length=3, positive=True)
-    kc = gt.numbers("kc", length=2, positive=True)
-    v = gt.numbers("v", length=2)
+    k = gt.vector("k", length=3, positive=True, fill=True)
+    kc = gt.vector("kc", length=2, positive=True, fill=True)
+    v = gt.vector("v", length=2, fill=True)
     if not any(v):
-        gt.seen.add("v")
         raise gt.error("v", "must not be all zero (the propagation term would vanish)")
     vc = gt.number("vc", positive=True)
     eps = gt.number("singular_threshold", 0.1, positive=True)
     if not eps < 1:
         raise gt.error("singular_threshold", f"must be in (0, 1), got {eps}")
-    tau0 = gt.numbers("tau0", [0.0, 0.0], length=2)
+    tau0 = gt.vector("tau0", [0.0, 0.0], length=2, fill=True)
     min_sub = gt.integer("min_substeps", 2, minimum=1)
     max_sub = gt.integer("max_substeps", 400, minimum=1)
     if max_sub < min_sub:
         raise gt.error("max_substeps", f"must be >= min_substeps = {min_sub}, got {max_sub}")
     gt.done()
 
-    fl = top.sub("flight", {})
+    fl = top.table("flight", {})
     altitude = fl.number("altitude_m", 80.0, positive=True)
     duration = fl.number("duration_s", 400.0, positive=True)
-    end = fl.enum("end", EndKind, EndKind.HOLD)
+    end = fl.choice("end", EndKind, EndKind.HOLD)
     project_tau = fl.boolean("project_tau", False)
     fl.done()
 
-    me = top.sub("metrics", {})
+    me = top.table("metrics", {})
     settle = me.number("settle_s", 50.0, nonneg=True)
     if settle >= duration:
         raise me.error("settle_s", f"must be < flight.duration_s = {duration}, got {settle}")
@@ -482,22 +470,22 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
             raise me.error("window_end_s", f"must be > settle_s = {settle}, got {wend}")
     me.done()
 
-    si = top.sub("sim", {})
+    si = top.table("sim", {})
     seed = si.integer("seed", 0, minimum=0)
-    wind = si.numbers("wind_ned_m_s", [0.0, 0.0, 0.0], length=3)
+    wind = si.vector("wind_ned_m_s", [0.0, 0.0, 0.0], length=3, fill=True)
     if any(abs(x) > MAX_WIND_M_S for x in wind):
         raise si.error("wind_ned_m_s", f"each component must be within ±{MAX_WIND_M_S:g} m/s, got {wind}")
-    turb = si.enum("turbulence", TurbulenceKind, TurbulenceKind.NONE)
+    turb = si.choice("turbulence", TurbulenceKind, TurbulenceKind.NONE)
     turb_wind = si.number("turbulence_wind_m_s", 0.0, nonneg=True)
     turb_sev = si.integer("turbulence_severity", 0, minimum=0)
     if turb_sev > 7:
         raise si.error("turbulence_severity", f"must be within [0, 7], got {turb_sev}")
     si.done()
 
-    lg = top.sub("log", {})
+    lg = top.table("log", {})
     log_rate = lg.number("rate_hz", 5.0, positive=True)
     lg.done()
-    top.seen.update(("planning", "obstacle"))  # read by _parse_planning below
+    top.ignore("planning", "obstacle")  # read by _parse_planning below
     top.done()
     plan = _parse_planning(data, p, reference, closed, radius)
 

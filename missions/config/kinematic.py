@@ -1,4 +1,4 @@
-"""Mission files: a TOML description of one kinematic experiment, validated before anything runs.
+"""The kinematic mission schema: a TOML description of one kinematic experiment, checked before it runs.
 
 Layout (every table and key is listed in ``docs/kinematic.md``)::
 
@@ -18,40 +18,46 @@ Any problem (unknown key, wrong type, a Δ that violates (4a)-(4c), a non-positi
 
 from __future__ import annotations
 
-import math
 import re
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Any, Literal, overload
+from typing import Any
 
 import numpy as np
 
 import guidance as g
 from guidance.kinematic import Scheme, TauIntegrator
+from missions.config.kinds import FieldKind, GraphKind
+from missions.config.toml import ConfigError, Table, load_toml, type_name
+
+__all__ = [
+    "MAX_RECORD_BYTES",
+    "FormationKind",
+    "Gains",
+    "Initial",
+    "MissionConfig",
+    "MissionConfigError",
+    "PhaseSpec",
+    "SurfaceKind",
+    "SurfaceSpec",
+    "glyph_offsets",
+    "load_mission",
+    "parse_mission",
+]
 
 #: largest record (bytes) a mission may ask the runner for: it keeps every guidance instant
 MAX_RECORD_BYTES = 4e9
 
 
-class MissionConfigError(ValueError):
-    """A mission file is malformed; the message names the file, the key and the reason."""
-
-    def __init__(self, path: Path | str, key: str, reason: str) -> None:
-        self.path, self.key, self.reason = str(path), key, reason
-        super().__init__(f"{path}: {key}: {reason}")
-
-
-class FieldKind(Enum):
-    GVF = "gvf"
-    DGVF = "dgvf"
-    NGVF = "ngvf"
-    DNGVF = "dngvf"
+class MissionConfigError(ConfigError):
+    """A kinematic mission file is malformed; the message is ``file: key: reason``."""
 
 
 class SurfaceKind(Enum):
+    """The surface (or path, m = 1) the team is guided along, by its ``[surface] kind``."""
+
     CIRCLE = "circle"  # the path of Sec. III.A (m = 1)
     CYLINDER = "cylinder"
     TORUS = "torus"
@@ -59,13 +65,9 @@ class SurfaceKind(Enum):
     APPENDIX_A = "appendix-a"  # the ablation's PT-frame surface
 
 
-class GraphKind(Enum):
-    RING = "ring"
-    DIRECTED_RING = "directed-ring"
-    COMPLETE = "complete"
-
-
 class FormationKind(Enum):
+    """How a ``[phase.formation]`` table gives the desired differences Δ."""
+
     ZEROS = "zeros"  # all Δ = 0
     UNIFORM = "uniform"  # robots evenly over `span` of one virtual coordinate
     CIRCLE = "circle"  # offsets on an ellipse in the (τ1, τ2) plane
@@ -76,6 +78,8 @@ class FormationKind(Enum):
 
 @dataclass(frozen=True)
 class SurfaceSpec:
+    """A surface kind and its sizes as read, built on demand (the Appendix A one is costly)."""
+
     kind: SurfaceKind
     params: tuple[tuple[str, Any], ...]
 
@@ -104,6 +108,8 @@ class SurfaceSpec:
 
 @dataclass(frozen=True)
 class Gains:
+    """The field's gains: k (d,), kc (m,), the speed vc [m/s], the singularity threshold ε."""
+
     k: tuple[float, ...]
     kc: tuple[float, ...]
     vc: float
@@ -113,6 +119,8 @@ class Gains:
 
 @dataclass(frozen=True)
 class Initial:
+    """Where the robots start: a seed, the virtual coordinates τ0 (m,) and the spreads."""
+
     seed: int
     tau: tuple[float, ...]
     tau_spread: float
@@ -121,6 +129,8 @@ class Initial:
 
 @dataclass(frozen=True)
 class PhaseSpec:
+    """One ``[[phase]]``: from ``start`` [s] on, propagation ``v`` (m,) and this formation."""
+
     start: float
     v: tuple[float, ...]
     formation_kind: FormationKind
@@ -130,6 +140,8 @@ class PhaseSpec:
 
 @dataclass(frozen=True)
 class MissionConfig:
+    """A validated kinematic mission (see the module docstring for the file layout)."""
+
     path: Path
     name: str
     description: str
@@ -148,129 +160,10 @@ class MissionConfig:
     phases: tuple[PhaseSpec, ...]
 
     def build_graph(self) -> g.Graph:
-        if self.graph is GraphKind.RING:
-            return g.Graph.ring(self.robots)
-        if self.graph is GraphKind.DIRECTED_RING:
-            return g.Graph.ring(self.robots, directed=True)
-        return g.Graph.complete(self.robots)
+        return self.graph.build(self.robots)
 
 
 # -- reading -------------------------------------------------------------------------------------
-
-
-class _Table:
-    """One TOML table being read: typed getters that name ``file: key`` on error; unknown keys
-    are reported by :meth:`done`."""
-
-    def __init__(self, path: Path, prefix: str, data: object) -> None:
-        self.path, self.prefix = path, prefix
-        if not isinstance(data, dict):
-            raise MissionConfigError(path, prefix, f"must be a table, got {_tname(data)}")
-        self.data = data
-        self.seen: set[str] = set()
-
-    def key(self, name: str) -> str:
-        return f"{self.prefix}.{name}" if self.prefix else name
-
-    def error(self, name: str, reason: str) -> MissionConfigError:
-        return MissionConfigError(self.path, self.key(name), reason)
-
-    def has(self, name: str) -> bool:
-        return name in self.data
-
-    def raw(self, name: str, default: object = ...) -> object:
-        self.seen.add(name)
-        if name not in self.data:
-            if default is ...:
-                raise self.error(name, "missing required key")
-            return default
-        return self.data[name]
-
-    def number(self, name: str, default: object = ..., *, positive: bool = False,
-               nonneg: bool = False) -> float:
-        val = self.raw(name, default)
-        if isinstance(val, bool) or not isinstance(val, (int, float)):
-            raise self.error(name, f"expected a number, got {_tname(val)} {val!r}")
-        x = float(val)
-        if not math.isfinite(x):
-            raise self.error(name, f"must be finite, got {val!r}")
-        if positive and not x > 0:
-            raise self.error(name, f"must be > 0, got {val!r}")
-        if nonneg and x < 0:
-            raise self.error(name, f"must be >= 0, got {val!r}")
-        return x
-
-    def integer(self, name: str, default: object = ..., *, minimum: int | None = None) -> int:
-        val = self.raw(name, default)
-        if isinstance(val, bool) or not isinstance(val, int):
-            raise self.error(name, f"expected an integer, got {_tname(val)} {val!r}")
-        if minimum is not None and val < minimum:
-            raise self.error(name, f"must be >= {minimum}, got {val}")
-        return int(val)
-
-    def string(self, name: str, default: object = ...) -> str:
-        val = self.raw(name, default)
-        if not isinstance(val, str):
-            raise self.error(name, f"expected a string, got {_tname(val)} {val!r}")
-        return val
-
-    def boolean(self, name: str, default: object = ...) -> bool:
-        val = self.raw(name, default)
-        if not isinstance(val, bool):
-            raise self.error(name, f"expected true or false, got {_tname(val)} {val!r}")
-        return val
-
-    @overload
-    def numbers(self, name: str, default: object = ..., *, length: Literal[2],
-                positive: bool = False) -> tuple[float, float]: ...
-    @overload
-    def numbers(self, name: str, default: object = ..., *, length: Literal[3],
-                positive: bool = False) -> tuple[float, float, float]: ...
-    @overload
-    def numbers(self, name: str, default: object = ..., *, length: int | None = None,
-                positive: bool = False) -> tuple[float, ...]: ...
-    def numbers(self, name: str, default: object = ..., *, length: int | None = None,
-                positive: bool = False) -> tuple[float, ...]:
-        """A list of finite numbers (``length`` of them, checked: the overloads' tuples hold)."""
-        val = self.raw(name, default)
-        if isinstance(val, (int, float)) and not isinstance(val, bool) and length is not None:
-            val = [val] * length  # a scalar stands for every entry
-        if not isinstance(val, list) or not all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) for x in val
-        ):
-            raise self.error(name, f"expected a list of numbers, got {_tname(val)} {val!r}")
-        if length is not None and len(val) != length:
-            raise self.error(name, f"expected {length} entries, got {len(val)}")
-        out = tuple(float(x) for x in val)
-        if not all(math.isfinite(x) for x in out):
-            raise self.error(name, f"entries must be finite, got {val!r}")
-        if positive and not all(x > 0 for x in out):
-            raise self.error(name, f"entries must be > 0, got {val!r}")
-        return out
-
-    def enum(self, name: str, cls: type[Enum], default: object = ...) -> Any:
-        val = self.raw(name, default)
-        if isinstance(val, cls):
-            return val
-        for member in cls:
-            if val == member.value:
-                return member
-        allowed = ", ".join(repr(m.value) for m in cls)
-        raise self.error(name, f"unknown value {val!r}; expected one of {allowed}")
-
-    def sub(self, name: str, default: object = ...) -> _Table:
-        return _Table(self.path, self.key(name), self.raw(name, default))
-
-    def done(self) -> None:
-        extra = sorted(set(self.data) - self.seen)
-        if extra:
-            allowed = ", ".join(sorted(self.seen))
-            raise self.error(extra[0], f"unknown key (allowed here: {allowed})")
-
-
-def _tname(val: object) -> str:
-    return {str: "string", bool: "boolean", int: "integer", float: "number", list: "list",
-            dict: "table"}.get(type(val), type(val).__name__)
 
 
 _SURFACE_KEYS: dict[SurfaceKind, tuple[str, ...]] = {
@@ -285,26 +178,19 @@ _SURFACE_KEYS: dict[SurfaceKind, tuple[str, ...]] = {
 def load_mission(path: str | Path) -> MissionConfig:
     """Read and validate the mission file at ``path``; raises :class:`MissionConfigError`."""
     p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
-    except OSError as exc:
-        raise MissionConfigError(p, "(file)", f"cannot read: {exc.strerror or exc}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise MissionConfigError(p, "(syntax)", str(exc)) from exc
-    return parse_mission(data, p)
+    return parse_mission(load_toml(p, MissionConfigError), p)
 
 
 def parse_mission(data: dict[str, Any], path: Path | str = "<mission>") -> MissionConfig:
     """Validate an already parsed TOML document (``path`` is used in messages only)."""
     p = Path(path)
-    top = _Table(p, "", data)
+    top = Table(p, "", data, MissionConfigError)
 
-    mission = top.sub("mission")
+    mission = top.table("mission")
     name = mission.string("name")
     description = mission.string("description", "")
     duration = mission.number("duration", positive=True)
-    window = mission.numbers("window", [0.5 * duration, duration], length=2)
+    window = mission.vector("window", [0.5 * duration, duration], length=2, fill=True)
     if not (0 <= window[0] < window[1] <= duration):
         raise mission.error("window", f"must satisfy 0 <= a < b <= duration ({duration}),"
                             f" got {list(window)}")
@@ -321,21 +207,21 @@ def parse_mission(data: dict[str, Any], path: Path | str = "<mission>") -> Missi
                                 f" {allowed}") from None
     mission.done()
 
-    guidance = top.sub("guidance", {})
+    guidance = top.table("guidance", {})
     dt = guidance.number("dt", 0.1, positive=True)
-    scheme = guidance.enum("scheme", Scheme, Scheme.HOLD_VELOCITY)
-    integrator = guidance.enum("integrator", TauIntegrator, TauIntegrator.EXPONENTIAL)
+    scheme = guidance.choice("scheme", Scheme, Scheme.HOLD_VELOCITY)
+    integrator = guidance.choice("integrator", TauIntegrator, TauIntegrator.EXPONENTIAL)
     substeps = guidance.integer("substeps", 2, minimum=1)
     guidance.done()
     if abs(round(duration / dt) * dt - duration) > 1e-9 * duration:
         raise mission.error("duration", f"{duration} is not a multiple of guidance.dt = {dt}")
 
-    surface = _surface(top.sub("surface"))
+    surface = _surface(top.table("surface"))
     m = surface.m
 
-    team = top.sub("team")
+    team = top.table("team")
     robots = team.integer("robots", minimum=1)
-    graph = team.enum("graph", GraphKind, GraphKind.RING)
+    graph = team.choice("graph", GraphKind, GraphKind.RING)
     team.done()
     # the runner records 3 (d + m) + 2 numbers per robot and guidance instant
     record = (duration / dt + 1) * robots * (3 * (surface.d + m) + 2) * 8
@@ -344,10 +230,10 @@ def parse_mission(data: dict[str, Any], path: Path | str = "<mission>") -> Missi
                              f" would record {record / 1e9:.3g} GB of states; at most"
                              f" {MAX_RECORD_BYTES / 1e9:g} GB")
 
-    gains_t = top.sub("gains")
+    gains_t = top.table("gains")
     gains = Gains(
-        k=gains_t.numbers("k", length=surface.d, positive=True),
-        kc=gains_t.numbers("kc", length=m, positive=True),
+        k=gains_t.vector("k", length=surface.d, positive=True, fill=True),
+        kc=gains_t.vector("kc", length=m, positive=True, fill=True),
         vc=gains_t.number("vc", positive=True),
         singular_threshold=gains_t.number("singular_threshold", 0.1, positive=True),
         normalize=gains_t.boolean("normalize", True),
@@ -361,21 +247,17 @@ def parse_mission(data: dict[str, Any], path: Path | str = "<mission>") -> Missi
             raise gains_t.error("normalize", f"false applies to gvf and dgvf only; mission.fields"
                                 f" also names {bad}")
 
-    init_t = top.sub("initial", {})
+    init_t = top.table("initial", {})
     initial = Initial(
         seed=init_t.integer("seed", 0, minimum=0),
-        tau=init_t.numbers("tau", [0.0] * m, length=m),
+        tau=init_t.vector("tau", [0.0] * m, length=m, fill=True),
         tau_spread=init_t.number("tau_spread", 0.0, nonneg=True),
         position_spread=init_t.number("position_spread", 0.0, nonneg=True),
     )
     init_t.done()
 
-    raw_phases = top.raw("phase")
-    if not isinstance(raw_phases, list) or not raw_phases:
-        raise top.error("phase", "expected one or more [[phase]] tables")
     phases: list[PhaseSpec] = []
-    for i, item in enumerate(raw_phases):
-        pt = _Table(p, f"phase[{i}]", item)
+    for i, pt in enumerate(top.tables("phase", nonempty=True)):
         start = pt.number("start", 0.0 if i == 0 else ..., nonneg=True)
         if i == 0 and start != 0:
             raise pt.error("start", f"the first phase must start at 0, got {start}")
@@ -386,11 +268,11 @@ def parse_mission(data: dict[str, Any], path: Path | str = "<mission>") -> Missi
         q = start / dt
         if abs(q - round(q)) > 1e-9 * max(1.0, q):
             raise pt.error("start", f"must be a multiple of guidance.dt = {dt}, got {start}")
-        v = pt.numbers("v", length=m)
+        v = pt.vector("v", length=m, fill=True)
         if not any(v):
             raise pt.error("v", "must not be all zero (the propagation term would vanish)")
         label = pt.string("label", f"phase {i + 1}")
-        kind, formation = _formation(pt.sub("formation"), robots, m)
+        kind, formation = _formation(pt.table("formation"), robots, m)
         pt.done()
         phases.append(PhaseSpec(start, v, kind, formation, label))
     top.done()
@@ -403,15 +285,15 @@ def parse_mission(data: dict[str, Any], path: Path | str = "<mission>") -> Missi
     )
 
 
-def _surface(t: _Table) -> SurfaceSpec:
-    kind = t.enum("kind", SurfaceKind)
+def _surface(t: Table) -> SurfaceSpec:
+    kind = t.choice("kind", SurfaceKind)
     params: list[tuple[str, Any]] = []
     for key in _SURFACE_KEYS[kind]:
         if not t.has(key):
-            t.seen.add(key)
+            t.ignore(key)
             continue
         if kind is SurfaceKind.PLANE:
-            params.append((key, t.numbers(key, length=3)))
+            params.append((key, t.vector(key, length=3, fill=True)))
         elif kind is SurfaceKind.APPENDIX_A:
             params.append(("n", t.integer(key, minimum=3)))
         else:
@@ -426,8 +308,8 @@ def _surface(t: _Table) -> SurfaceSpec:
     return spec
 
 
-def _formation(t: _Table, n: int, m: int) -> tuple[FormationKind, g.Formation]:
-    kind = t.enum("kind", FormationKind)
+def _formation(t: Table, n: int, m: int) -> tuple[FormationKind, g.Formation]:
+    kind = t.choice("kind", FormationKind)
     build: Callable[[], g.Formation]
     if kind is FormationKind.ZEROS:
         def build() -> g.Formation:
@@ -445,13 +327,13 @@ def _formation(t: _Table, n: int, m: int) -> tuple[FormationKind, g.Formation]:
     elif kind is FormationKind.CIRCLE:
         if m != 2:
             raise t.error("kind", "a circular formation needs two virtual coordinates")
-        radius = t.numbers("radius", length=2, positive=True)
+        radius = t.vector("radius", length=2, positive=True, fill=True)
         ang = 2 * np.pi * np.arange(n) / n
 
         def build() -> g.Formation:
             return g.Formation.from_offsets(radius[0] * np.cos(ang), radius[1] * np.sin(ang))
     elif kind is FormationKind.OFFSETS:
-        vecs = [np.array(t.numbers(f"d{k + 1}", length=n)) for k in range(m)]
+        vecs = [np.array(t.vector(f"d{k + 1}", length=n, fill=True)) for k in range(m)]
 
         def build() -> g.Formation:
             return g.Formation.from_offsets(*vecs)
@@ -460,8 +342,8 @@ def _formation(t: _Table, n: int, m: int) -> tuple[FormationKind, g.Formation]:
             raise t.error("kind", "a glyph formation needs two virtual coordinates")
         rows = t.raw("rows")
         if not isinstance(rows, list) or not rows or not all(isinstance(r, str) for r in rows):
-            raise t.error("rows", f"expected a list of strings, got {_tname(rows)}")
-        spacing = t.numbers("spacing", length=2, positive=True)
+            raise t.error("rows", f"expected a list of strings, got {type_name(rows)}")
+        spacing = t.vector("spacing", length=2, positive=True, fill=True)
         d1, d2 = glyph_offsets(rows, spacing)
         if d1.size != n:
             raise t.error("rows", f"the glyph has {d1.size} '#' cells but team.robots = {n}")

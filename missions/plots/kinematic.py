@@ -1,5 +1,5 @@
-"""PNG figures of kinematic runs (matplotlib, Agg backend): errors versus time, r_n^c, trajectories
-and formation snapshots in the style of Figs. 3-5, 9-12, 15 and 16."""
+"""PNG figures of kinematic runs: errors versus time, r_n^c, trajectories and formation snapshots in
+the style of Figs. 3-5, 9-12, 15 and 16 (matplotlib ``Figure`` objects, no pyplot: no backend state)."""
 
 from __future__ import annotations
 
@@ -7,19 +7,16 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from guidance import Surface
-from missions.config.kinematic import FieldKind
+from missions.config.kinds import FieldKind
 from missions.experiments import MethodRun
+from missions.plots import subplots
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
-    from matplotlib.figure import Figure
     from mpl_toolkits.mplot3d import Axes3D
 
 _COLORS = {FieldKind.GVF: "tab:red", FieldKind.DGVF: "tab:orange", FieldKind.NGVF: "tab:blue",
@@ -27,13 +24,13 @@ _COLORS = {FieldKind.GVF: "tab:red", FieldKind.DGVF: "tab:orange", FieldKind.NGV
 
 
 def _save(fig: Figure, path: Path, ax: Axes | None = None, title: str = "") -> Path:
-    """Title (if any), tight layout, write the PNG and free the figure."""
+    """Title (if any), tight layout, write the PNG (the figure is no pyplot's: nothing to close)."""
     if title and ax is not None:
         ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
+
 
 
 def _label(kind: FieldKind) -> str:
@@ -45,7 +42,7 @@ def errors_vs_time(runs: Mapping[FieldKind, MethodRun], path: Path, title: str =
     """``mean‖e_s‖`` and ``mean|e_ck|`` versus time, one curve per field (Figs. 10-11, 15-16)."""
     first = next(iter(runs.values())).result
     m = first.ec.shape[2]
-    fig, axes = plt.subplots(1 + m, 1, figsize=(8, 2.6 * (1 + m)), sharex=True)
+    fig, axes = subplots(1 + m, 1, figsize=(8, 2.6 * (1 + m)), sharex=True)
     for kind, run in runs.items():
         res = run.result
         c = _COLORS[kind]
@@ -70,7 +67,7 @@ def errors_vs_time(runs: Mapping[FieldKind, MethodRun], path: Path, title: str =
 
 def interaction_ratio(runs: Mapping[FieldKind, MethodRun], path: Path, title: str = "") -> Path:
     """``r_n^c`` per robot versus time (Figs. 4a, 5a)."""
-    fig, ax = plt.subplots(figsize=(8, 3.2))
+    fig, ax = subplots(figsize=(8, 3.2))
     for kind, run in runs.items():
         res = run.result
         for i in range(res.r_nc.shape[1]):
@@ -100,7 +97,7 @@ def trajectories(run: MethodRun, surface: Surface, path: Path, title: str = "",
     x = res.states
     d = res.es.shape[2]
     if d == 2:
-        fig, ax = plt.subplots(figsize=(5, 5))
+        fig, ax = subplots(figsize=(5, 5))
         a = np.linspace(0, 2 * np.pi, 200)[:, None]
         ref = np.asarray(surface.f(a / max(getattr(surface, "rate", 1.0), 1e-9)))
         ax.plot(ref[:, 0], ref[:, 1], "k-", lw=0.6)
@@ -109,7 +106,7 @@ def trajectories(run: MethodRun, surface: Surface, path: Path, title: str = "",
         ax.set_aspect("equal")
         ax.legend(fontsize=8)
     else:
-        fig = plt.figure(figsize=(7, 6))
+        fig = Figure(figsize=(7, 6))
         ax = fig.add_subplot(projection="3d")
         if tau_box is None:
             tv = res.states[:, :, d:]
@@ -194,7 +191,7 @@ def formation_snapshots(run: MethodRun, surface: Surface, path: Path, instants: 
     reads as designed (:func:`draw_formation`)."""
     res = run.result
     d = res.es.shape[2]
-    fig = plt.figure(figsize=(4 * len(instants), 4.2))
+    fig = Figure(figsize=(4 * len(instants), 4.2))
     for p, t in enumerate(instants):
         k = int(np.argmin(np.abs(res.times - t)))
         ax = fig.add_subplot(1, len(instants), p + 1, projection="3d")
@@ -211,7 +208,7 @@ def formation_virtual(runs: Mapping[FieldKind, MethodRun], path: Path, instant: 
                       title: str = "") -> Path:
     """Robots' virtual coordinates relative to the team's mean at one instant, per field: the
     formation as designed in (τ1, τ2) offsets (e.g. the TAES lettering)."""
-    fig, axes = plt.subplots(1, len(runs), figsize=(4 * len(runs), 2.6), squeeze=False)
+    fig, axes = subplots(1, len(runs), figsize=(4 * len(runs), 2.6), squeeze=False)
     for ax, (kind, run) in zip(axes[0], runs.items(), strict=True):
         res = run.result
         d = res.es.shape[2]
@@ -236,7 +233,7 @@ def _reference_panels(runs: Mapping[FieldKind, MethodRun], path: Path, physical:
     rows = d if physical else first.ec.shape[2]
     names = ([f"x{k + 1}* - mean [m]" for k in range(d)] if physical
              else [f"τ{k + 1}* - mean" for k in range(rows)])
-    fig, axes = plt.subplots(rows, len(runs), figsize=(3.6 * len(runs), 2.4 * rows),
+    fig, axes = subplots(rows, len(runs), figsize=(3.6 * len(runs), 2.4 * rows),
                              squeeze=False, sharex=True)
     for col, (kind, run) in enumerate(runs.items()):
         res = run.result

@@ -1,12 +1,12 @@
 """One JSBSim aircraft behind a narrow interface: initial conditions, stepping, a frozen state record,
 normalized controls, wind and turbulence.
 
-The wrapper composes ``jsbsim.FGFDMExec`` (it never subclasses it), loads models only from the
-project's ``sim/aircraft`` folder (or an explicit ``models_dir``), never from JSBSim's bundled data,
-and is silent: JSBSim's console output during construction and loading is redirected at the file
-descriptor level into an anonymous in-memory file (shown only inside error messages), and no output
-directives are used, so nothing is written to disk. Per-step reads and writes go through cached
-property nodes.
+The wrapper composes ``jsbsim.FGFDMExec`` (it never subclasses it), loads models only from this
+package's folder ``sim/aircraft/``, one sub-folder per model (or from an explicit ``models_dir``),
+never from JSBSim's bundled data, and is silent: JSBSim's console output during construction and
+loading is redirected at the file descriptor level into an anonymous in-memory file (shown only
+inside error messages), and no output directives are used, so nothing is written to disk. Per-step
+reads and writes go through cached property nodes.
 
 Units are SI and angles radians unless a name says otherwise; JSBSim's feet are converted here.
 """
@@ -40,7 +40,7 @@ from sim.errors import (
 
 __all__ = ["MODELS_DIR", "Aircraft", "AircraftState", "InitialConditions", "available_models"]
 
-MODELS_DIR = Path(__file__).resolve().with_name("aircraft")
+MODELS_DIR = Path(__file__).resolve().parent  # sim/aircraft/: one folder per model beside this file
 FT = 0.3048  # m per ft
 _NAME_RE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*\Z")
 N_LIFT = 4  # the wrapper's contract: engines 0-3 lift rotors, engine 4 pusher

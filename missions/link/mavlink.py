@@ -1,0 +1,328 @@
+"""A :class:`~missions.link.base.Link` to PX4-speaking vehicles over MAVLink 2 / UDP, one port per vehicle.
+
+Any PX4 (SITL, ``dngvf sim``, an aircraft) as PX4's instances use their ports; ``advance(dt)`` waits
+real time (``dt / time_scale`` wall seconds, for a simulator running at ``time_scale`` × real time).
+Positions come from GLOBAL_POSITION_INT through :class:`autopilot.LocalTangentPlane` about the mission
+origin, since PX4 instances each keep their own local origin.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import socket
+import time
+from collections.abc import Callable
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot import LocalTangentPlane
+from autopilot.modes import LandedState, Mode, Px4Mode, Result, VtolState, sim_mode_of
+from autopilot.wire import MavlinkPeer
+from missions.link.base import (
+    PX4_DISTINCT_API_PORTS,
+    PX4_SITL_HOME,
+    Link,
+    LinkAck,
+    LinkError,
+    Quat,
+    Telemetry,
+    Vec3,
+    px4_api_port,
+)
+
+__all__ = ["MavlinkLink"]
+
+_SIM_TO_PX4_CMD = {Mode.HOLD: Px4Mode.AUTO_LOITER, Mode.OFFBOARD: Px4Mode.OFFBOARD,
+                   Mode.RTL: Px4Mode.AUTO_RTL, Mode.LAND: Px4Mode.AUTO_LAND}
+
+
+class _Peer:
+    """What the link knows of one vehicle: socket, parser, address, the latest of each message."""
+
+    def __init__(self, sock: socket.socket, sysid: int, key: bytes | None, own: tuple[int, int]) -> None:
+        self.sock = sock
+        self.sysid = sysid
+        self.wire = MavlinkPeer(own[0], own[1], signing_key=key)
+        self.mav = self.wire.mav  # encodes the messages
+        self.addr: tuple[str, int] | None = None
+        self.global_position: mavlink.MAVLink_global_position_int_message | None = None
+        self.global_position_t = -math.inf  # link time it was received
+        self.att: Vec3 = (0.0, 0.0, 0.0)
+        self.airspeed = 0.0
+        self.vtol = VtolState.UNDEFINED
+        self.landed = LandedState.UNDEFINED
+        self.mode: Mode | None = None
+        self.armed = False
+        self.hb_t = -math.inf
+        self.home_alt: float | None = None
+        self.acks: list[tuple[int, int]] = []  # (command, result) not yet consumed
+        self.tel: Telemetry | None = None
+        self.bad = 0
+
+
+class MavlinkLink(Link):
+    """``n`` PX4-speaking vehicles over UDP: vehicle ``i`` is heard on ``host:ports[i]`` with system id
+    ``sysids[i]`` (default i + 1), and answered at the address it sends from. ``origin`` is the
+    mission frame's (lat, lon, alt AMSL); ``time_scale`` the simulator's speed factor (1 for PX4 SITL
+    or a real aircraft).
+
+    Without ``ports`` the ports are PX4 SITL's, :func:`px4_api_port` (``base_port + i``); PX4 sends
+    every instance from 9 on to ``base_port + 9``, so more than 10 vehicles need explicit ``ports``
+    (``dngvf sim`` serves ``port + i`` for any i: ``ports=tuple(range(base, base + n))``); that case is
+    refused with a :class:`LinkError` rather than guessed."""
+
+    hears_heartbeats = True
+
+    def __init__(self, n: int, *, ports: tuple[int, ...] | None = None, base_port: int = 14540,
+                 host: str = "127.0.0.1", sysids: tuple[int, ...] | None = None,
+                 origin: tuple[float, float, float] = PX4_SITL_HOME, time_scale: float = 1.0,
+                 stream_hz: float = 20.0, stale_after_s: float = 1.0, command_timeout_s: float = 0.5,
+                 command_retries: int = 3, system_id: int = 245, component_id: int = 191,
+                 signing_key: bytes | None = None) -> None:
+        super().__init__(n, stream_hz=stream_hz, stale_after_s=stale_after_s)
+        if ports is None and n > PX4_DISTINCT_API_PORTS:
+            raise LinkError(
+                f"{n} vehicles on PX4's default API ports: PX4 SITL instances 9 and up all send to "
+                f"{base_port + PX4_DISTINCT_API_PORTS - 1}, so they tell at most {PX4_DISTINCT_API_PORTS} "
+                f"vehicles apart; pass ports= explicitly (dngvf sim serves port + i for any i: "
+                f"ports=tuple(range({base_port}, {base_port + n})))")
+        ports = tuple(ports) if ports is not None else tuple(px4_api_port(i, base_port) for i in range(n))
+        sysids = tuple(sysids) if sysids is not None else tuple(range(1, n + 1))
+        if len(ports) != n or len(sysids) != n:
+            raise LinkError(f"ports and sysids must hold {n} entries, got {len(ports)} and {len(sysids)}")
+        if len(set(ports)) != n:
+            raise LinkError(f"one UDP port per vehicle is needed, got {ports}")
+        for v in (time_scale, command_timeout_s):
+            if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+                raise LinkError(f"time_scale and command_timeout_s must be > 0, got {v!r}")
+        if signing_key is not None and (not isinstance(signing_key, bytes) or len(signing_key) != 32):
+            raise LinkError("signing_key must be 32 bytes or None")
+        self.origin = LocalTangentPlane(*origin)
+        self.host, self.ports = host, ports
+        self._scale = float(time_scale)
+        self._timeout = float(command_timeout_s)
+        self._retries = max(1, int(command_retries))
+        self._own = (system_id, component_id)
+        self._t0 = time.monotonic()
+        self._hb_next = 0.0
+        self._peers: list[_Peer] = []
+        try:
+            for port, sid in zip(ports, sysids, strict=True):
+                sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                self._peers.append(_Peer(sk, sid, signing_key, self._own))
+                sk.setblocking(False)
+                sk.bind((host, port))
+        except OSError:
+            self.close()
+            raise
+        self._by_fd = {p.sock.fileno(): p for p in self._peers}
+
+    # --------------------------------------------------------------- clock and pump
+    @property
+    def time_s(self) -> float:
+        return (time.monotonic() - self._t0) * self._scale
+
+    def close(self) -> None:
+        for p in self._peers:
+            p.sock.close()
+
+    def describe(self) -> str:
+        """``udp://HOST:FIRST-LAST`` for consecutive ports, else ``udp://HOST:P0,P1,…``."""
+        ps = self.ports
+        if len(ps) == 1:
+            return f"udp://{self.host}:{ps[0]}"
+        if ps == tuple(range(ps[0], ps[0] + len(ps))):
+            return f"udp://{self.host}:{ps[0]}-{ps[-1]}"
+        return f"udp://{self.host}:{','.join(str(x) for x in ps)}"
+
+    def _step(self, dt: float) -> None:
+        self._pump_until(time.monotonic() + dt / self._scale)
+
+    def _pump_until(self, wall_end: float, done: Callable[[], bool] | None = None) -> None:
+        fds = list(self._by_fd)
+        while True:
+            now = time.monotonic()
+            t = (now - self._t0) * self._scale
+            self._stream(t)
+            if t >= self._hb_next:
+                self._hb_next = t + 1.0 * self._scale  # 1 Hz in wall time, as a GCS
+                for i in range(self.n):
+                    self._send(i, self._peers[i].mav.heartbeat_encode(
+                        mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                        mavlink.MAV_STATE_ACTIVE))
+            if done is not None and done():
+                return
+            if now >= wall_end:
+                return
+            # wake by the next setpoint or heartbeat due, not a whole period after this pass: waiting a
+            # period from each pass would add every wake-up's latency to the stream's period (a loaded
+            # machine then streams at 17 Hz instead of 20)
+            due = min([self._hb_next, *(nx for nx, sp in zip(self._sp_next, self._sp, strict=True)
+                                        if sp is not None)])
+            wait = min(wall_end - now, self._stream_dt / self._scale, (due - t) / self._scale)
+            ready, _, _ = select.select(fds, [], [], max(0.0, wait))
+            for fd in ready:
+                self._read(self._by_fd[fd])
+
+    def pump(self) -> None:
+        """Read whatever is waiting (non-blocking) and keep the streams alive."""
+        ready, _, _ = select.select(list(self._by_fd), [], [], 0)  # _pump_until reads only before its end
+        for fd in ready:
+            self._read(self._by_fd[fd])
+        self._pump_until(time.monotonic())
+
+    def _read(self, p: _Peer) -> None:
+        for _ in range(256):
+            try:
+                data, addr = p.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                continue
+            msgs = p.wire.parse(data)
+            if msgs is None:  # garbage from the network never stops the link
+                p.bad += 1
+                continue
+            for m in msgs:
+                if isinstance(m, mavlink.MAVLink_bad_data | mavlink.MAVLink_unknown):
+                    p.bad += 1
+                    continue
+                if m.get_srcSystem() != p.sysid or m.get_srcComponent() != 1:
+                    continue
+                p.addr = (addr[0], addr[1])
+                self._on(p, m)
+
+    def _on(self, p: _Peer, m: mavlink.MAVLink_message) -> None:
+        t = self.time_s
+        kind = m.get_type()
+        if kind == "GLOBAL_POSITION_INT":
+            p.global_position, p.global_position_t = m, t
+            if p.home_alt is None:
+                p.home_alt = m.alt / 1000.0 - m.relative_alt / 1000.0
+            self._update(p)
+        elif kind == "ATTITUDE":
+            p.att = (m.roll, m.pitch, m.yaw)
+        elif kind == "VFR_HUD":
+            p.airspeed = float(m.airspeed)
+        elif kind == "HEARTBEAT":
+            if m.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+                return
+            p.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            p.mode = sim_mode_of(Px4Mode.from_custom_mode(m.custom_mode), p.armed)
+            p.hb_t = t
+        elif kind == "EXTENDED_SYS_STATE":
+            try:
+                p.vtol, p.landed = VtolState(m.vtol_state), LandedState(m.landed_state)
+            except ValueError:
+                p.bad += 1
+        elif kind == "HOME_POSITION":
+            p.home_alt = m.altitude / 1000.0
+        elif kind == "COMMAND_ACK":
+            if m.target_system in (0, self._own[0]):
+                p.acks.append((m.command, m.result))
+
+    def _update(self, p: _Peer) -> None:
+        g = p.global_position
+        assert g is not None
+        lat, lon, alt = g.lat * 1e-7, g.lon * 1e-7, g.alt / 1000.0
+        n, e, d = self.origin.to_ned(lat, lon, alt)
+        p.tel = Telemetry(p.global_position_t, (n, e, d), (g.vx / 100.0, g.vy / 100.0, g.vz / 100.0), p.att,
+                          p.airspeed, lat, lon, alt, p.vtol, p.landed, p.mode, p.armed)
+
+    def telemetry(self, i: int) -> Telemetry | None:
+        p = self._peers[self._check(i)]
+        t = p.tel
+        if t is not None and (t.mode is not p.mode or t.armed != p.armed or t.vtol_state is not p.vtol
+                              or t.landed_state is not p.landed or t.euler_rad != p.att):
+            self._update(p)  # newer heartbeat/state/attitude than the last position
+        return p.tel
+
+    def heartbeat_heard(self, i: int) -> bool:
+        """A PX4 HEARTBEAT has been received from vehicle ``i`` (its system id, component 1)."""
+        return self._peers[self._check(i)].hb_t > -math.inf
+
+    def heard(self, i: int) -> bool:
+        """A HEARTBEAT and a position have been received from vehicle ``i``."""
+        p = self._peers[self._check(i)]
+        return p.hb_t > -math.inf and p.tel is not None
+
+    def bad_datagrams(self, i: int) -> int:
+        return self._peers[self._check(i)].bad
+
+    # --------------------------------------------------------------- send
+    def _send(self, i: int, msg: mavlink.MAVLink_message) -> bool:
+        p = self._peers[i]
+        if p.addr is None:
+            return False  # not heard yet: PX4 answers only after it has sent to us
+        try:
+            p.sock.sendto(p.wire.pack(msg), p.addr)
+            return True
+        except OSError:
+            return False
+
+    def _send_attitude(self, i: int, q: Quat, thrust: float) -> None:
+        p = self._peers[i]
+        ms = int(self.time_s * 1000) & 0xFFFFFFFF
+        mask = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+        self._send(i, p.mav.set_attitude_target_encode(ms, p.sysid, 1, mask, q, 0.0, 0.0, 0.0,
+                                                       min(1.0, max(0.0, thrust))))
+
+    def command(self, i: int, name: str, command: int, params: tuple[float, ...]) -> LinkAck:
+        """COMMAND_LONG to vehicle ``i``, retried ``command_retries`` times until its COMMAND_ACK."""
+        p = self._peers[self._check(i)]
+        pp = tuple(params) + (0.0,) * (7 - len(params))
+        if p.addr is None:
+            return LinkAck(name, None, "vehicle not heard yet")
+        for attempt in range(self._retries):
+            p.acks = [a for a in p.acks if a[0] != command]
+            self._send(i, p.mav.command_long_encode(p.sysid, 1, command, attempt, *pp))
+            got: list[int] = []
+
+            def done(p: _Peer = p, got: list[int] = got) -> bool:
+                for a in p.acks:
+                    if a[0] == command and a[1] != mavlink.MAV_RESULT_IN_PROGRESS:
+                        got.append(a[1])
+                        return True
+                return False
+
+            self._pump_until(time.monotonic() + self._timeout, done)
+            if got:
+                p.acks = [a for a in p.acks if a[0] != command]
+                try:
+                    return LinkAck(name, Result(got[0]))
+                except ValueError:
+                    return LinkAck(name, Result.FAILED, f"unknown MAV_RESULT {got[0]}")
+        return LinkAck(name, None, f"no COMMAND_ACK after {self._retries} tries")
+
+    def _arm(self, i: int) -> LinkAck:
+        return self.command(i, "arm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
+
+    def _disarm(self, i: int, force: bool) -> LinkAck:
+        force_magic = 21196.0 if force else 0.0  # PX4's "disarm in the air" confirmation
+        return self.command(i, "disarm", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0.0, force_magic))
+
+    def _takeoff(self, i: int, altitude_m: float) -> LinkAck:
+        p = self._peers[self._check(i)]
+        if not math.isfinite(altitude_m) or altitude_m <= 0:
+            raise LinkError(f"takeoff altitude must be finite and > 0, got {altitude_m!r}")
+        if p.home_alt is None:
+            return LinkAck("takeoff", None, "home altitude unknown (no position yet)")
+        nan = math.nan
+        # NAV_TAKEOFF's param7 is AMSL (PX4); latitude/longitude NaN = here
+        return self.command(i, "takeoff", mavlink.MAV_CMD_NAV_TAKEOFF,
+                            (-1.0, 0.0, 0.0, nan, nan, nan, p.home_alt + altitude_m))
+
+    def _transition(self, i: int, to_fw: bool) -> LinkAck:
+        state = mavlink.MAV_VTOL_STATE_FW if to_fw else mavlink.MAV_VTOL_STATE_MC
+        return self.command(i, "transition", mavlink.MAV_CMD_DO_VTOL_TRANSITION, (float(state), 0.0))
+
+    def _set_mode(self, i: int, mode: Mode) -> LinkAck:
+        px4 = _SIM_TO_PX4_CMD.get(mode)
+        if px4 is None:
+            raise LinkError(f"set_mode takes HOLD, OFFBOARD, RTL or LAND, got {mode!r}")
+        main, sub = px4.value
+        return self.command(i, f"set_mode({mode.name})", mavlink.MAV_CMD_DO_SET_MODE,
+                            (float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(main), float(sub)))

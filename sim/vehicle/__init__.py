@@ -1,0 +1,37 @@
+"""Simulated vehicle firmware: one :class:`Vehicle` per aircraft, doing what a PX4 standard VTOL does.
+
+Split as PX4 splits its firmware, data flowing one way: the :mod:`~sim.vehicle.commander` decides
+the state (arming, modes, failsafes), the :mod:`~sim.vehicle.navigator` turns the active mode into
+setpoints (take-off, loiter, RTL, land), the :mod:`~sim.vehicle.controllers` (from ``autopilot/``)
+fly them; :mod:`~sim.vehicle.offboard` holds the offboard setpoints received and
+:mod:`~sim.vehicle.vehicle` composes the parts over one :class:`~sim.aircraft.Aircraft`.
+"""
+
+from autopilot.modes import LandedState, Mode, Result, VtolState
+from sim.vehicle.navigator import loiter_roll
+from sim.vehicle.records import (
+    CommandAck,
+    FailsafeAction,
+    Quat,
+    Vec3,
+    VehicleEvent,
+    VehicleParams,
+    VehicleState,
+)
+from sim.vehicle.vehicle import Vehicle
+
+__all__ = [
+    "CommandAck",
+    "FailsafeAction",
+    "LandedState",
+    "Mode",
+    "Quat",
+    "Result",
+    "Vec3",
+    "Vehicle",
+    "VehicleEvent",
+    "VehicleParams",
+    "VehicleState",
+    "VtolState",
+    "loiter_roll",
+]
