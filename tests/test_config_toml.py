@@ -94,7 +94,7 @@ def test_the_one_finite_positive_check_refuses_bools(value, number, positive):
 
 def test_no_module_state_is_changed_by_importing_the_figures():
     # the figure modules use matplotlib.figure.Figure: importing them picks no backend, loads no pyplot
-    code = ("import sys, matplotlib; import missions.plots.kinematic, missions.plots.planning; "
+    code = ("import sys, matplotlib; import missions.plots.kinematic, missions.plots.planning, missions.plots.flight; "
             "print('matplotlib.pyplot' in sys.modules, matplotlib.rcParams._get_backend_or_none())")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                          check=True, env={"PATH": "", "MPLBACKEND": ""}).stdout.split()

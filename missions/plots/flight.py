@@ -1,5 +1,5 @@
 """Figures comparing flight runs (:class:`~missions.compare.RunRecord`), in the style of Figs. 19–21
-(matplotlib, Agg):
+(matplotlib ``Figure`` objects, no pyplot: no backend state):
 
 * ``trajectories_top.png`` — top view per run: the strip, the reference, each vehicle's track and
   formation snapshots (the team joined in slot order) at a few formation instants;
@@ -18,9 +18,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from missions.compare import RunRecord, check_outputs
 from missions.config.flight import FlightMission
+from missions.plots import subplots
 from missions.plots.obstacles import draw_obstacles_3d, draw_obstacles_top
 
 __all__ = ["write_plots"]
@@ -63,11 +65,6 @@ def _snapshot(run: RunRecord, t_form: float) -> np.ndarray:
 
 
 def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     out = Path(out_dir)
     check_outputs(plots=out)
     out.mkdir(parents=True, exist_ok=True)
@@ -78,7 +75,7 @@ def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
 
     # top view, one panel per run
     ncol = len(runs)
-    fig, axes = plt.subplots(1, ncol, figsize=(6 * ncol, 6), squeeze=False)
+    fig, axes = subplots(1, ncol, figsize=(6 * ncol, 6), squeeze=False)
     for k, (ax, run) in enumerate(zip(axes[0], runs, strict=True)):
         if strip is not None:
             ref, e1, e2, _ = strip
@@ -101,10 +98,9 @@ def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
     fig.tight_layout()
     paths.append(out / "trajectories_top.png")
     fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
 
     # 3-D
-    fig = plt.figure(figsize=(6 * ncol, 5.5))
+    fig = Figure(figsize=(6 * ncol, 5.5))
     for k, run in enumerate(runs):
         ax = fig.add_subplot(1, ncol, k + 1, projection="3d")
         if strip is not None:
@@ -127,7 +123,6 @@ def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
     fig.tight_layout()
     paths.append(out / "trajectories_3d.png")
     fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
 
     def window_span(ax: Any, run: RunRecord) -> None:
         w = (run.summary.get("metrics") or {}).get("window_s")
@@ -135,7 +130,7 @@ def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
             ax.axvspan(w[0], w[1], color="0.93", zorder=-1)
 
     # mean ‖e_s‖ (Fig. 20)
-    fig, ax = plt.subplots(figsize=(8, 3.4))
+    fig, ax = subplots(figsize=(8, 3.4))
     for k, run in enumerate(runs):
         t_form, es, _ = run.mean_errors()
         ax.plot(t_form, es, lw=1, color=_color(run, k), label=run.label)
@@ -149,10 +144,9 @@ def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
     fig.tight_layout()
     paths.append(out / "errors_es.png")
     fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
 
     # mean |e_c1|, |e_c2| (Fig. 21)
-    fig, axes2 = plt.subplots(2, 1, figsize=(8, 5.6), sharex=True)
+    fig, axes2 = subplots(2, 1, figsize=(8, 5.6), sharex=True)
     for k, run in enumerate(runs):
         t_form, _, ec = run.mean_errors()
         for j in range(2):
@@ -168,5 +162,4 @@ def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
     fig.tight_layout()
     paths.append(out / "errors_ec.png")
     fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
     return paths
