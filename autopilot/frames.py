@@ -22,8 +22,8 @@ from typing import TypeVar
 
 import numpy as np
 
-from ._validation import finite, param
 from .errors import NonFiniteError
+from .validation import finite, param
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]

@@ -17,10 +17,10 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ._validation import check_dt, checked_params, finite, finite3
 from .frames import euler_rates_to_body_rates, wrap_pi
 from .lateral import G
 from .params import FwAttitudeParams
+from .validation import check_dt, checked_params, finite, finite3
 
 
 class FwActuators(NamedTuple):

@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import math
 
-from ._validation import check_dt, checked_params, finite
 from .errors import ParameterError
 from .frames import wrap_pi
 from .params import LateralParams
+from .validation import check_dt, checked_params, finite
 
 G = 9.80665  # standard gravity [m/s²]
 _MIN_HORIZONTAL_SPEED = 1e-6  # [m/s] below this the field gives no direction

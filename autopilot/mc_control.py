@@ -19,11 +19,11 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ._validation import check_dt, checked_params, finite, finite3
 from .errors import AutopilotTypeError
 from .frames import euler_to_quat, quat_conjugate, quat_multiply
 from .lateral import G
 from .params import McAttitudeParams, McPositionParams
+from .validation import check_dt, checked_params, finite, finite3
 
 Vec3 = tuple[float, float, float]
 

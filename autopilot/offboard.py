@@ -10,11 +10,11 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ._validation import check_dt, finite, finite3
 from .frames import Quat, euler_to_quat
 from .lateral import CoordinatedTurn, heading_from_velocity_enu
 from .params import LateralParams, TecsParams
 from .tecs import Tecs, TecsMode
+from .validation import check_dt, finite, finite3
 
 
 class AttitudeTarget(NamedTuple):

@@ -14,8 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING
 
-from ._validation import ordered, param
 from .errors import AutopilotTypeError
+from .validation import ordered, param
 
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance

@@ -38,9 +38,9 @@ import math
 from enum import Enum
 from typing import NamedTuple
 
-from ._validation import check_dt, checked_params, finite
 from .lateral import G
 from .params import TecsParams
+from .validation import check_dt, checked_params, finite
 
 _FILTER_SUBSTEP = 0.05  # [s] longest airspeed-filter step (stable while 2·ω·dt < 1)
 _MIN_TAS = 3.0  # [m/s] floor for divisions by airspeed (V̂ is ~0 on the ground)

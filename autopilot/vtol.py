@@ -17,10 +17,10 @@ from __future__ import annotations
 from enum import Enum
 from typing import NamedTuple
 
-from ._validation import check_dt, checked_params, finite
 from .errors import AutopilotTypeError, ParameterError
 from .modes import VtolState
 from .params import VtolParams
+from .validation import check_dt, checked_params, finite
 
 
 class VtolEvent(Enum):

@@ -155,9 +155,9 @@ class BenchLink(MavlinkLink):
         self.probe = probe
         self._index = {id(p): i for i, p in enumerate(self._peers)}
 
-    def _on(self, p: Any, m: mavlink.MAVLink_message) -> None:
+    def _handle_message(self, p: Any, m: mavlink.MAVLink_message) -> None:
         self.probe.on(self._index[id(p)], m, time.monotonic())
-        super()._on(p, m)
+        super()._handle_message(p, m)
 
 
 @dataclass

@@ -25,7 +25,7 @@ How τ is integrated under ``HOLD_VELOCITY`` (:class:`TauIntegrator`):
   onto the slow manifold of the *end* state (stiff accuracy), which first-order and midpoint
   exponential rules miss by O(h). Two evaluations per sub-step.
 * Both exponential integrators add sub-steps in the guidance periods where some robot is near
-  ``‖χt^ph + χn^ph‖ = 0`` (see :func:`_racing_substeps`).
+  ``‖χt^ph + χn^ph‖ = 0`` (see :func:`racing_substeps`).
 * ``RK4``: classic fixed-step RK4 on the sub-steps (four field evaluations each): the fine-step
   reference the exponential scheme is checked against.
 
@@ -202,7 +202,7 @@ def scatter_positions(
 # -- integration ----------------------------------------------------------------------------------
 
 
-class _Consensus:
+class Consensus:
     """Exact flow of the linear consensus part ``τ̇ = -k_c D L τ`` over a step, via one eigh.
 
     For a symmetric Laplacian ``L`` (undirected graphs) ``D L`` is similar to the symmetric
@@ -218,15 +218,15 @@ class _Consensus:
         """``A vec = -k_c D L vec`` per column, ``vec`` (n, m)."""
         return -(d[:, None] * (self.lap @ vec)) * self.kc[None, :]
 
-    def flow(self, d: np.ndarray, h: float) -> _Flow:
+    def flow(self, d: np.ndarray, h: float) -> ConsensusFlow:
         """Prepare ``h φ1(hA)`` and ``h φ2(hA)`` for ``A = -k_c D L``, ``d`` (n,) > 0."""
-        return _Flow(self, d, h)
+        return ConsensusFlow(self, d, h)
 
 
-class _Flow:
+class ConsensusFlow:
     """``h φ1(hA)`` and ``h φ2(hA)`` of one frozen ``A = -k_c D L``, applied to (n, m) arrays."""
 
-    def __init__(self, cons: _Consensus, d: np.ndarray, h: float) -> None:
+    def __init__(self, cons: Consensus, d: np.ndarray, h: float) -> None:
         self.cons, self.d, self.h = cons, d, h
         if not cons.symmetric:
             return
@@ -279,7 +279,7 @@ _RACING_BAND = 2.0
 _MAX_SUBSTEPS = 16
 
 
-def _racing_substeps(fld: GuidingField, t: FieldTerms, h: float) -> int:
+def racing_substeps(fld: GuidingField, t: FieldTerms, h: float) -> int:
     """Sub-steps needed for the nonlinear "racing" mode near ``‖χt^ph + χn^ph‖ = 0``.
 
     There ``τ̇ ≈ v_c r (w + c) / den(τ)`` with ``den = ‖J w - K (x - f(τ))‖`` and
@@ -304,7 +304,7 @@ def _hold_velocity_step(
     h: float,
     substeps: int,
     integrator: TauIntegrator,
-    consensus: _Consensus,
+    consensus: Consensus,
     counter: _Counter,
 ) -> np.ndarray:
     d = fld.d
@@ -313,7 +313,7 @@ def _hold_velocity_step(
     if integrator is TauIntegrator.RK4:
         tau = rk4_substeps(lambda x, tt: _tau_rate(fld, x, tt, counter), x0, vel, tau, h, substeps)
         return np.concatenate([x0 + h * vel, tau], axis=1)
-    substeps = max(substeps, _racing_substeps(fld, terms0, h))
+    substeps = max(substeps, racing_substeps(fld, terms0, h))
     hs = h / substeps
     # one A = -k_c D L per guidance step, D = scale · r at its start; the remainder N absorbs
     # D's drift over the step
@@ -363,7 +363,7 @@ def run(
     n, width = fld0.n, fld0.d + fld0.m
     xi = as_float_array("xi0", xi0, (n, width)).copy()
     starts = [round(p.start / h) for p in plist]
-    consensus = {id(p.field): _Consensus(p.field) for p in plist}
+    consensus = {id(p.field): Consensus(p.field) for p in plist}
 
     times = np.arange(steps + 1) * h
     states = np.empty((steps + 1, n, width))

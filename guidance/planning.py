@@ -53,6 +53,7 @@ __all__ = [
     "PlanResult",
     "PlanSettings",
     "PlanStep",
+    "SurfacePlanner",
     "plan_surface",
     "surface_clearance",
 ]
@@ -236,7 +237,11 @@ class _Knot:
     margin: float
 
 
-class _Planner:
+class SurfacePlanner:
+    """The sampling of one planning run: the reference's arc-length table, the τ_r and τ_f sample
+    grids, their frames and :meth:`points`, the surface points of any scale and rotation rows, which
+    :func:`plan_surface` checks against the obstacles."""
+
     def __init__(self, reference: Curve, formation: Curve, obstacles: tuple[Obstacle, ...],
                  st: PlanSettings) -> None:
         self.st = st
@@ -535,7 +540,7 @@ def plan_surface(
         raise GuidanceTypeError(f"settings must be a PlanSettings, got {type(settings).__name__}")
     obs = check_obstacles(obstacles)
     start = time.perf_counter()
-    pl = _Planner(reference, formation, obs, st)
+    pl = SurfacePlanner(reference, formation, obs, st)
     n_r = pl.tau_r.size
     knots: list[_Knot] = []
     history: list[PlanStep] = []
@@ -651,7 +656,7 @@ def _nearest(knots: list[_Knot], s: float, length: float, closed: bool) -> tuple
     return j, float(d[j])
 
 
-def _keep_k_min(pl: _Planner, knots: list[_Knot], st: PlanSettings, history: list[PlanStep],
+def _keep_k_min(pl: SurfacePlanner, knots: list[_Knot], st: PlanSettings, history: list[PlanStep],
                 iteration: int) -> bool:
     """Add floor knots until the spline stays >= k_min (bounded); False if it cannot.
 
@@ -687,7 +692,7 @@ def _keep_k_min(pl: _Planner, knots: list[_Knot], st: PlanSettings, history: lis
     return False
 
 
-def _infeasible_message(pl: _Planner, st: PlanSettings, tau: float, name: str, target: float) -> str:
+def _infeasible_message(pl: SurfacePlanner, st: PlanSettings, tau: float, name: str, target: float) -> str:
     msg = (f"infeasible at τr = {tau:.6g} ({name}): no scale k in [{st.k_lo:g}, {st.k_max:g}] and "
            f"rotation |β| <= {math.degrees(st.beta_max):.4g}° lets that cross-section clear "
            f"{target:.3f} m (d_safe {st.d_safe:g} m + guard and margin)")

@@ -34,6 +34,7 @@ import numpy as np
 import guidance as g
 from autopilot import AirframeParams, FwVelocityController, LateralParams, TecsParams, ned_to_enu
 from autopilot.modes import LandedState, Mode, VtolState
+from autopilot.validation import is_positive_number
 from missions.link.base import Link, LinkAck, Telemetry
 
 __all__ = [
@@ -147,7 +148,7 @@ class MissionPlan:
         for n in ("altitude_m", "guidance_hz", "duration_s", "retry_s", "connect_timeout_s",
                   "climb_timeout_s", "transition_timeout_s", "offboard_lead_s", "altitude_tolerance_m"):
             v = getattr(self, n)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+            if not is_positive_number(v):
                 raise ClientError(f"MissionPlan.{n} must be a finite number > 0, got {v!r}")
         for n in ("min_tau_substeps", "max_tau_substeps", "command_attempts"):
             v = getattr(self, n)
@@ -435,7 +436,7 @@ class MissionClient:
         tau = self._tau[idx]
         subs = 0
         if h > 0:
-            tau, subs = self._integrate_tau(fld, x - h * vel, vel, tau, h)
+            tau, subs = self.integrate_tau(fld, x - h * vel, vel, tau, h)
             self._tau[idx] = tau
         terms = fld.terms(np.concatenate([x, tau], axis=1))
         v_cmd = terms.xi_dot[:, : fld.d]
@@ -452,7 +453,7 @@ class MissionClient:
             if self._on_tick is not None:
                 self._on_tick(tick)
 
-    def _integrate_tau(self, fld: g.GuidingField, x0: np.ndarray, vel: np.ndarray, tau: np.ndarray,
+    def integrate_tau(self, fld: g.GuidingField, x0: np.ndarray, vel: np.ndarray, tau: np.ndarray,
                        h: float) -> tuple[np.ndarray, int]:
         """RK4 on sub-steps over ``[t - h, t]``, x moving from ``x0`` at ``vel`` (the measured motion);
         the sub-steps the consensus bound asks, within [min_tau_substeps, max_tau_substeps]. When the

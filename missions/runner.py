@@ -23,6 +23,7 @@ from urllib.parse import urlparse
 
 import numpy as np
 
+from autopilot.validation import is_positive_number
 from missions.client import (
     EndAction,
     GuidanceSpec,
@@ -178,7 +179,7 @@ def make_link(mission: FlightMission, endpoint: str | None = None, *, time_scale
 
 def _with_connect_timeout(plan: MissionPlan, timeout_s: float) -> MissionPlan:
     t = timeout_s
-    if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t) or t <= 0:
+    if not is_positive_number(t):
         raise RunnerError(f"connect timeout must be a finite number of seconds > 0, got {t!r}")
     return replace(plan, connect_timeout_s=float(t))
 

@@ -32,17 +32,22 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.modes import MAV_TYPE_VTOL_STANDARD, Mode, Px4Mode, Result, VtolState, px4_mode_of, sim_mode_of
+from autopilot.validation import is_finite_number
 from autopilot.wire import MavlinkPeer, clamp_i16, clamp_i32, deg_e7
 from sim.errors import SimError
 from sim.vehicle import FailsafeAction, VehicleParams, VehicleState
 from sim.world import World
 
 __all__ = [
+    "MAX_DATAGRAMS_PER_POLL",
+    "STREAMS",
+    "STREAM_BY_ID",
     "EndpointClosedError",
     "EndpointConfig",
     "EndpointConfigError",
     "EndpointStats",
     "ParamSpec",
+    "Stream",
     "StreamRates",
     "VehicleEndpoint",
 ]
@@ -55,7 +60,7 @@ _SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSO
             | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
 _AUTO_MODE_FLAGS = (mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
                     | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED)
-_MAX_DATAGRAMS_PER_POLL = 512  # bounds one poll's work under a flood
+MAX_DATAGRAMS_PER_POLL = 512  # bounds one poll's work under a flood
 _MAX_DATAGRAM_BYTES = 1400  # telemetry due at one tick shares datagrams up to this size (fits an MTU)
 
 
@@ -88,8 +93,7 @@ class StreamRates:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            bad = isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
-            if bad or not 0 <= v <= 1000:
+            if not is_finite_number(v) or not 0 <= v <= 1000:
                 raise EndpointConfigError(f"StreamRates.{f.name} must be a number in [0, 1000] Hz, got {v!r}")
 
     def scaled(self, factor: float) -> StreamRates:
@@ -196,7 +200,7 @@ class EndpointConfig:
 
 
 def _finite(*xs: float) -> bool:
-    return all(isinstance(x, int | float) and math.isfinite(x) for x in xs)
+    return all(is_finite_number(x) for x in xs)
 
 
 def _interval(rates: StreamRates, field_name: str | None) -> float:
@@ -246,7 +250,7 @@ class VehicleEndpoint:
                                      f"{cfg.bind_host}:{cfg.local_port}: {why}") from exc
         self._remote: tuple[str, int] = (cfg.remote_host, cfg.remote_port)
         self._peer: tuple[int, int] = (0, 0)  # (sysid, compid) of whoever last talked to us
-        self._intervals = {st.name: _interval(cfg.rates, st.rate) for st in _STREAMS.values()
+        self._intervals = {st.name: _interval(cfg.rates, st.rate) for st in STREAMS.values()
                            if st.rate is not None}
         self._next = {n: 0.0 for n in self._intervals}
         self._next_any = 0.0
@@ -341,7 +345,7 @@ class VehicleEndpoint:
             self.stats.send_errors += frames
 
     # ----------------------------------------------------------------- receive
-    def poll(self, max_datagrams: int = _MAX_DATAGRAMS_PER_POLL) -> int:
+    def poll(self, max_datagrams: int = MAX_DATAGRAMS_PER_POLL) -> int:
         """Read and act on waiting datagrams (at most ``max_datagrams``); returns how many were read.
 
         Every call ends: it reads at most ``max_datagrams`` times, and a socket error ends it. An
@@ -502,14 +506,14 @@ class VehicleEndpoint:
     def _cmd_message_interval(self, p: tuple[float, ...]) -> Result:
         if not _finite(p[0], p[1]):
             return Result.DENIED
-        name = _STREAM_BY_ID.get(int(p[0]))
+        name = STREAM_BY_ID.get(int(p[0]))
         if name is None:
             return Result.DENIED
         us = p[1]
         if us == -1:
             self._intervals[name] = math.inf
         elif us == 0:
-            self._intervals[name] = _interval(self.config.rates, _STREAMS[name].rate)
+            self._intervals[name] = _interval(self.config.rates, STREAMS[name].rate)
         elif us > 0:
             self._intervals[name] = max(us * 1e-6, 1e-3)
         else:
@@ -524,8 +528,8 @@ class VehicleEndpoint:
         mid = int(p[0])
         if mid == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             self._oneshots.append("autopilot_version")
-        elif mid in _STREAM_BY_ID:
-            self._oneshots.append(_STREAM_BY_ID[mid])
+        elif mid in STREAM_BY_ID:
+            self._oneshots.append(STREAM_BY_ID[mid])
         else:
             return Result.DENIED
         return Result.ACCEPTED
@@ -735,7 +739,7 @@ class VehicleEndpoint:
         return self._home_alt_msl
 
     def _send_stream(self, name: str, s: VehicleState) -> None:
-        msg = _STREAMS[name].build(self, s)
+        msg = STREAMS[name].build(self, s)
         if msg is not None:
             self._send(msg)
 
@@ -867,7 +871,7 @@ class Stream:
     build: Callable[[VehicleEndpoint, VehicleState], mavlink.MAVLink_message | None]
 
 
-_STREAMS: Mapping[str, Stream] = MappingProxyType({st.name: st for st in (
+STREAMS: Mapping[str, Stream] = MappingProxyType({st.name: st for st in (
     Stream("heartbeat", mavlink.MAVLINK_MSG_ID_HEARTBEAT, "heartbeat", _heartbeat),
     Stream("sys_status", mavlink.MAVLINK_MSG_ID_SYS_STATUS, "sys_status", _sys_status),
     Stream("attitude", mavlink.MAVLINK_MSG_ID_ATTITUDE, "attitude", _attitude),
@@ -888,7 +892,8 @@ _STREAMS: Mapping[str, Stream] = MappingProxyType({st.name: st for st in (
     Stream("autopilot_version", mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, None, _autopilot_version),
 )})
 # the streams a rate governs, by MAVLink id (for SET_MESSAGE_INTERVAL / REQUEST_MESSAGE)
-_STREAM_BY_ID = {st.msg_id: st.name for st in _STREAMS.values() if st.rate is not None}
+STREAM_BY_ID: Mapping[int, str] = MappingProxyType(
+    {st.msg_id: st.name for st in STREAMS.values() if st.rate is not None})
 
 
 VehicleEndpoint._handlers = MappingProxyType({

@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from autopilot.validation import is_positive_number
 from sim.endpoint import EndpointConfig, StreamRates, VehicleEndpoint
 from sim.errors import SimError
 from sim.world import World, WorldConfig
@@ -54,7 +55,7 @@ class ServerConfig:
             raise ServerConfigError(f"port {self.port} and local_port {self.local_port} ranges overlap "
                                     f"for {n} vehicles")
         s = self.speed
-        if isinstance(s, bool) or not isinstance(s, int | float) or not math.isfinite(s) or not 0 < s <= 1000:
+        if not is_positive_number(s) or s > 1000:
             raise ServerConfigError(f"ServerConfig.speed must be in (0, 1000], got {s!r}")
 
     def endpoint_config(self, i: int) -> EndpointConfig:

@@ -21,6 +21,7 @@ import numpy as np
 
 from autopilot import LocalTangentPlane
 from autopilot.modes import MAX_WIND_M_S, Mode
+from autopilot.validation import is_finite_number
 from sim.aircraft import Aircraft, InitialConditions
 from sim.errors import UnknownVehicleError, WorldConfigError
 from sim.vehicle import CommandAck, Quat, Vec3, Vehicle, VehicleParams, VehicleState
@@ -31,7 +32,7 @@ _RATE_TOL = 1e-9
 
 
 def _finite(owner: str, name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+    if not is_finite_number(value):
         raise WorldConfigError(f"{owner}.{name} must be a finite number, got {value!r}")
     return float(value)
 
@@ -231,7 +232,7 @@ class World:
 
     def run_until(self, t_s: float) -> None:
         """Step until ``time_s`` ≥ ``t_s`` (to the physics step at or after it)."""
-        if isinstance(t_s, bool) or not isinstance(t_s, int | float) or not math.isfinite(t_s):
+        if not is_finite_number(t_s):
             raise WorldConfigError(f"t_s must be a finite number, got {t_s!r}")
         n = math.ceil(t_s / self._dt - 1e-9) - self._k
         step = self.step
@@ -240,7 +241,7 @@ class World:
 
     def run_for(self, seconds: float) -> None:
         """Step for ``seconds`` (to the physics step at or after ``time_s + seconds``)."""
-        if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not math.isfinite(seconds):
+        if not is_finite_number(seconds):
             raise WorldConfigError(f"seconds must be a finite number, got {seconds!r}")
         self.run_until(self.time_s + seconds)
 

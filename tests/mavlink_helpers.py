@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import socket
+import subprocess
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.wire import MavlinkPeer
 from sim.ports import free_port_block
 
-__all__ = ["Gcs", "free_port_block"]
+__all__ = ["Gcs", "dngvf_sim", "free_port_block"]
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 class Gcs:
@@ -45,3 +52,24 @@ class Gcs:
 
     def close(self) -> None:
         self.sock.close()
+
+
+@contextmanager
+def dngvf_sim(vehicles: int, base: int, speed: float,
+              duration_s: float = 400.0) -> Iterator[subprocess.Popen[str]]:
+    """``dngvf sim`` in a subprocess, vehicle i on ``base + i`` (sending from ``base + vehicles + i``),
+    yielded once it says it is ready; terminated (killed if it does not stop) on exit."""
+    srv = subprocess.Popen([sys.executable, "-m", "missions.cli", "sim", "--vehicles", str(vehicles),
+                            "--port", str(base), "--local-port", str(base + vehicles), "--speed", str(speed),
+                            "--duration", str(duration_s)],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert "ready" in (srv.stdout.readline() if srv.stdout else ""), "dngvf sim did not start"
+        yield srv
+    finally:
+        srv.terminate()
+        try:
+            srv.wait(10)
+        except subprocess.TimeoutExpired:
+            srv.kill()
+            srv.wait(5)

@@ -133,7 +133,7 @@ def test_formation_snapshots_read_as_designed_not_mirrored(tau_f):
     fig = plt.figure()
     ax = fig.add_subplot(projection="3d")
     plots.draw_formation(ax, surface, tau, surface.f(tau), "k")
-    screen = plots._screen(ax, surface.f(tau))
+    screen = plots.screen_points(ax, surface.f(tau))
     plt.close(fig)
     # glyph_offsets: column c at τ1 = -c · spacing, row r at τ2 = -r · spacing
     assert np.corrcoef(screen[:, 0], -offsets[0])[0, 1] > 0.95

@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import itertools
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from mavlink_helpers import free_port_block
+from mavlink_helpers import dngvf_sim, free_port_block
 
 import guidance as g
 from autopilot.modes import Mode
@@ -134,23 +132,10 @@ def test_two_vehicles_over_mavlink_ground_to_formation() -> None:
     # 2 vehicles at 4x real time, well within what the server alone keeps up (bench_mavlink): on a
     # CI machine whose other core runs another test it keeps the schedule (at 8x it fell behind)
     speed = 4.0
-    srv = subprocess.Popen([sys.executable, "-m", "missions.cli", "sim", "--vehicles", "2",
-                            "--port", str(base), "--local-port", str(base + 2), "--speed", str(speed),
-                            "--duration", "400"],
-                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        assert "ready" in (srv.stdout.readline() if srv.stdout else "")
-        with MavlinkLink(2, base_port=base, time_scale=speed) as link:
-            p = plan()
-            res, heard = fly(link, p)
-            check_formation(res, heard, p)
-    finally:
-        srv.terminate()
-        try:
-            srv.wait(10)
-        except subprocess.TimeoutExpired:
-            srv.kill()
-            srv.wait(5)
+    with dngvf_sim(2, base, speed), MavlinkLink(2, base_port=base, time_scale=speed) as link:
+        p = plan()
+        res, heard = fly(link, p)
+    check_formation(res, heard, p)
 
 
 def test_arm_is_retried_until_accepted() -> None:

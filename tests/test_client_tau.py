@@ -107,7 +107,7 @@ def test_limit_hits_are_counted_and_warned_once() -> None:
     x0, vel, tau0 = state()
     assert math.ceil(H * tau_consensus_rate(fld, x0, tau0) / 2.0) >= 2  # the bound asks more than 1
     for k in range(3):
-        tau, subs = c._integrate_tau(fld, x0, vel, tau0, H)
+        tau, subs = c.integrate_tau(fld, x0, vel, tau0, H)
         assert subs == 1 and c.tau_substep_limit_hits == k + 1
         assert np.array_equal(tau, rk4_tau(fld, x0, vel, tau0, H, 1))  # flown with the maximum
     res = c.result(False)
@@ -118,7 +118,7 @@ def test_limit_hits_are_counted_and_warned_once() -> None:
     calm = _client(kc_scale=1.0, max_subs=1)
     fld = calm.plan.guidance.build(range(N))
     assert math.ceil(H * tau_consensus_rate(fld, x0, tau0) / 2.0) == 1
-    assert calm._integrate_tau(fld, x0, vel, tau0, H)[1] == 1
+    assert calm.integrate_tau(fld, x0, vel, tau0, H)[1] == 1
     assert calm.tau_substep_limit_hits == 0 and not [e for e in calm.result(False).events if WARNING in e]
 
 
@@ -129,14 +129,14 @@ def test_limit_hits_reach_summary_json_and_events_log(tmp_path: Path,
     m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(vehicles=2, duration_s=4.0)
     m = replace(m, kc=tuple(10.0 * x for x in m.kc), min_substeps=1, max_substeps=1)
     cut: list[bool] = []
-    integrate = MissionClient._integrate_tau
+    integrate = MissionClient.integrate_tau
 
     def spy(self: MissionClient, fld: g.GuidingField, x0: np.ndarray, vel: np.ndarray, tau: np.ndarray,
             h: float) -> Any:
         cut.append(math.ceil(h * tau_consensus_rate(fld, x0, tau) / 2.0) > 1)
         return integrate(self, fld, x0, vel, tau, h)
 
-    monkeypatch.setattr(client_module.MissionClient, "_integrate_tau", spy)
+    monkeypatch.setattr(client_module.MissionClient, "integrate_tau", spy)
     res = fly(m, tmp_path / "run")
     summary = json.loads((res.out_dir / "summary.json").read_text())
     assert summary["complete"] and sum(cut) >= 1

@@ -11,7 +11,7 @@ import pytest
 from missions.config.flight import FlightConfigError
 from missions.config.kinematic import MissionConfigError
 from missions.config.plan import PlanConfigError
-from missions.config.toml import ConfigError, Table, is_number, is_positive_number, load_toml
+from missions.config.toml import ConfigError, Table, load_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -83,18 +83,16 @@ def test_load_toml_names_unreadable_files_and_bad_syntax(tmp_path):
     assert load_toml(good) == {"a": {"b": 1}}
 
 
-@pytest.mark.parametrize(("value", "number", "positive"), [
-    (1, True, True), (2.5, True, True), (0, True, False), (-1.0, True, False), (math.inf, True, False),
-    (math.nan, True, False), (True, False, False), (False, False, False), ("3", False, False),
-    (None, False, False),
-])
-def test_the_one_finite_positive_check_refuses_bools(value, number, positive):
-    assert is_number(value) is number and is_positive_number(value) is positive
+def test_an_integer_too_large_for_a_float_is_not_finite():
+    t = Table("f.toml", "team", {"x": 10**400, "v": [1, 10**400]})
+    assert "x: must be finite" in str(_err(lambda: t.number("x")))
+    assert "v: entries must be finite" in str(_err(lambda: t.vector("v")))
 
 
 def test_no_module_state_is_changed_by_importing_the_figures():
     # the figure modules use matplotlib.figure.Figure: importing them picks no backend, loads no pyplot
-    code = ("import sys, matplotlib; import missions.plots.kinematic, missions.plots.planning, missions.plots.flight; "
+    code = ("import sys, matplotlib; "
+            "import missions.plots.kinematic, missions.plots.planning, missions.plots.flight; "
             "print('matplotlib.pyplot' in sys.modules, matplotlib.rcParams._get_backend_or_none())")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                          check=True, env={"PATH": "", "MPLBACKEND": ""}).stdout.split()

@@ -117,14 +117,14 @@ def test_streams_are_one_table_entry_per_message() -> None:
     stream without a rate (AUTOPILOT_VERSION) is sent on request only."""
     from dataclasses import fields
 
-    from sim.endpoint import _STREAM_BY_ID, _STREAMS
+    from sim.endpoint import STREAM_BY_ID, STREAMS
 
-    rated = [st.rate for st in _STREAMS.values() if st.rate is not None]
+    rated = [st.rate for st in STREAMS.values() if st.rate is not None]
     assert rated == [f.name for f in fields(StreamRates)]
-    for st in _STREAMS.values():
+    for st in STREAMS.values():
         assert mavlink.mavlink_map[st.msg_id].msgname.lower() == st.name
-    assert [st.name for st in _STREAMS.values() if st.rate is None] == ["autopilot_version"]
-    assert mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION not in _STREAM_BY_ID
+    assert [st.name for st in STREAMS.values() if st.rate is None] == ["autopilot_version"]
+    assert mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION not in STREAM_BY_ID
 
 
 def test_every_command_and_its_ack(rig: Rig) -> None:

@@ -9,7 +9,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from sim.endpoint import _MAX_DATAGRAMS_PER_POLL, EndpointClosedError, EndpointConfig, VehicleEndpoint
+from sim.endpoint import MAX_DATAGRAMS_PER_POLL, EndpointClosedError, EndpointConfig, VehicleEndpoint
 from sim.ports import free_port_block
 from sim.world import World, WorldConfig
 
@@ -110,5 +110,5 @@ def test_a_flood_is_read_at_most_max_datagrams_per_poll(endpoint: VehicleEndpoin
     stub = _StubSocket((b"\xfe\x00", ("127.0.0.1", 9)))  # always another datagram waiting
     endpoint._sock = stub  # type: ignore[assignment]
     assert endpoint.poll(max_datagrams=7) == 7 and stub.calls == 7
-    n = _MAX_DATAGRAMS_PER_POLL  # the default bound
+    n = MAX_DATAGRAMS_PER_POLL  # the default bound
     assert endpoint.poll() == n and stub.calls == 7 + n

@@ -8,11 +8,11 @@ import pytest
 
 import guidance as g
 from guidance.kinematic import (
+    Consensus,
     KinematicResult,
     Phase,
     Scheme,
     TauIntegrator,
-    _Consensus,
     run,
     scatter_positions,
 )
@@ -193,7 +193,7 @@ def test_step_independence_of_the_exponential_scheme(name):
 
 def test_phi_functions_agree_between_eigh_and_expm_paths():
     fld, _ = _team("gvf", n=6)
-    cons = _Consensus(fld)
+    cons = Consensus(fld)
     rng = np.random.default_rng(0)
     d = rng.uniform(1, 80, 6)
     rhs = rng.normal(size=(6, 2))
@@ -346,19 +346,19 @@ def test_circle_case2_decoupled_keeps_es_zero_up_to_the_hold_error():
 
 
 def test_racing_substeps_only_near_the_singular_set():
-    from guidance.kinematic import _racing_substeps
+    from guidance.kinematic import racing_substeps
 
     fld, _ = _team("ngvf", n=3)
     tau = np.zeros((3, 2))
     on = np.concatenate([STIFF_PLANE.f(tau), tau], axis=1)
-    assert _racing_substeps(fld, fld.terms(on), 0.1) == 1
+    assert racing_substeps(fld, fld.terms(on), 0.1) == 1
     # robot 1 sits ‖J w‖/k ahead of its virtual point along J w: ‖χt^ph + χn^ph‖ = 0
     jw = STIFF_PLANE.jacobian(tau)[1] @ fld.w
     ahead = on.copy()
     ahead[1, :3] += jw / fld.k
     t = fld.terms(ahead)
     assert t.gain_factor[1] != 1.0
-    assert 1 < _racing_substeps(fld, t, 0.1) <= 16
+    assert 1 < racing_substeps(fld, t, 0.1) <= 16
 
 
 # -- Sec. II.D (Fig. 3) and the torus of Sec. IV.A (Figs. 9-11) --------------------------------

@@ -72,10 +72,10 @@ class RecordingLink(MavlinkLink):
         self.local: dict[int, tuple[float, float, float]] = {}
         self._idx = {id(p): i for i, p in enumerate(self._peers)}
 
-    def _on(self, p: Any, m: mavlink.MAVLink_message) -> None:
+    def _handle_message(self, p: Any, m: mavlink.MAVLink_message) -> None:
         if m.get_type() == "LOCAL_POSITION_NED":
             self.local[self._idx[id(p)]] = (m.x, m.y, m.z)
-        super()._on(p, m)
+        super()._handle_message(p, m)
 
 
 class Served:
@@ -665,3 +665,20 @@ def test_default_ports_follow_px4_and_refuse_more_than_ten_vehicles() -> None:
     with MavlinkLink(12, ports=tuple(range(base, base + 12))) as link:  # explicit: any n
         assert link.ports == tuple(range(base, base + 12))
         assert link.describe() == f"udp://127.0.0.1:{base}-{base + 11}"
+
+
+@pytest.mark.parametrize("bad", [{"stream_hz": True}, {"time_scale": True}, {"command_timeout_s": True},
+                                 {"stale_after_s": True}, {"time_scale": 0.0}, {"time_scale": math.nan},
+                                 {"command_timeout_s": "1"}])
+def test_mavlink_link_refuses_bools_and_non_positive_settings(bad: dict[str, object]) -> None:
+    # True is no rate: every setting > 0 goes through the one check (autopilot.validation)
+    with pytest.raises(LinkError, match=r"must be .*> 0, got "):
+        MavlinkLink(1, ports=(free_port_block(1),), **bad)  # type: ignore[arg-type]
+
+
+def test_mavlink_link_refuses_a_bool_takeoff_altitude_and_time_step(fake: Any) -> None:
+    link = fake[0]
+    with pytest.raises(LinkError, match=r"takeoff altitude must be finite and > 0, got True"):
+        link.takeoff(0, True)
+    with pytest.raises(LinkError, match=r"dt must be a finite number >= 0, got True"):
+        link.advance(True)

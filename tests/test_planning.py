@@ -14,7 +14,7 @@ from scipy.interpolate import CubicSpline
 from guidance.curves import AppendixACurve, Circle, HermiteCurve
 from guidance.errors import GuidanceTypeError, ParameterError
 from guidance.obstacles import Box, VerticalCylinder
-from guidance.planning import PlanSettings, _Planner, plan_surface, surface_clearance
+from guidance.planning import PlanSettings, SurfacePlanner, plan_surface, surface_clearance
 from guidance.ptframe import PTFrameSurface, appendix_b_surface
 from missions.cli import main
 from missions.cli.plan import plot_paths
@@ -130,7 +130,7 @@ def test_scale_bounds_and_profiles_are_c2(cfg, planned):
 
 
 def test_planner_points_are_the_surface(cfg, planned):
-    pl = _Planner(cfg.build_reference(), cfg.build_formation(), cfg.obstacles,
+    pl = SurfacePlanner(cfg.build_reference(), cfg.build_formation(), cfg.obstacles,
                   replace(cfg.settings, **FAST))
     k = planned.scale.evaluate(pl.tau_r)[0]
     beta = planned.rotation.evaluate(pl.tau_r)[0]

@@ -194,39 +194,24 @@ def test_bad_endpoints(url: str) -> None:
 
 @pytest.mark.slow
 def test_same_command_over_mavlink_to_dngvf_sim(tmp_path: Path) -> None:
-    import subprocess
-    import sys
 
-    from mavlink_helpers import free_port_block
+    from mavlink_helpers import dngvf_sim, free_port_block
 
     from missions.cli import main
 
     # 2 vehicles at 4x real time, well within what the server alone keeps up (bench_mavlink): on a
     # CI machine whose other core runs another test it keeps the schedule (at 8x it fell behind)
     base, speed = free_port_block(4), 4.0
-    srv = subprocess.Popen([sys.executable, "-m", "missions.cli", "sim", "--vehicles", "2",
-                            "--port", str(base), "--local-port", str(base + 2), "--speed", str(speed),
-                            "--duration", "400"],
-                           cwd=Path(__file__).resolve().parents[1], stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True)
-    try:
-        assert "ready" in (srv.stdout.readline() if srv.stdout else "")
-        out = tmp_path / "udp"
+    out = tmp_path / "udp"
+    with dngvf_sim(2, base, speed):
         assert main(["run", "sitl_8vtol", "--out", str(out), "--vehicles", "2", "--duration", "20", "--quiet",
                      "--endpoint", f"udp://127.0.0.1:{base}", "--time-scale", str(speed)]) == 0
-    finally:
-        srv.terminate()
-        try:
-            srv.wait(10)
-        except subprocess.TimeoutExpired:
-            srv.kill()
-            srv.wait(5)
     s = json.loads((out / "summary.json").read_text())
     assert s["complete"] and s["link"] == f"udp://127.0.0.1:{base}" and s["vehicles"] == 2
     assert s["metrics"]["window_s"] is not None and math.isfinite(s["metrics"]["avg_es"])
     assert s["dropped"] == []  # neither vehicle left OFFBOARD: the setpoint stream kept them in it
     # What holds whatever the load (how many ticks fit into the 20 s depends on how fast this
-    # machine computes them at 8× real time, which is bench/'s business), on the link's clock (log
+    # machine computes them at 4× real time, which is bench/'s business), on the link's clock (log
     # time_s, ms; events.log stamps, 10 ms): every tick has both vehicles in OFFBOARD fixed-wing
     # flight; ticks are at least a guidance period (0.2 s) apart, never faster, the first a period
     # after the formation phase began (the OFFBOARD event), the last at its end, 20 s later.

@@ -10,7 +10,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import guidance as g
-from missions.config.toml import is_positive_number
+from autopilot.validation import is_positive_number
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -7,7 +7,7 @@ import math
 from collections.abc import Callable
 
 from autopilot.modes import MAX_WIND_M_S  # the bound on each --wind component, as the world checks it
-from missions.config.toml import is_positive_number
+from autopilot.validation import is_positive_number
 
 __all__ = ["int_in", "positive_float", "wind_ned"]
 

@@ -15,11 +15,11 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
+from autopilot.validation import is_positive_number
 from missions.cli.options import wind_ned
 from missions.client import Stage
 from missions.config.flight import FlightMission, load_flight, resolve_mission
 from missions.config.kinds import FieldKind
-from missions.config.toml import is_positive_number
 from missions.errors import CommandLineError
 from missions.logs import RunStatus, prepare_run_dir
 from missions.progress import bar

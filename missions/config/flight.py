@@ -39,13 +39,14 @@ import numpy as np
 
 import guidance as g
 from autopilot.modes import MAX_WIND_M_S
+from autopilot.validation import is_number, is_positive_number
 from guidance.curves import Circle, Curve, HermiteCurve, fitted_circle
 from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from guidance.planning import PlanResult, plan_surface, surface_clearance
 from guidance.ptframe import APPENDIX_B_POINTS, PTFrameSurface
 from missions.config.kinds import FieldKind, GraphKind
 from missions.config.plan import PlanConfig, PlanConfigError, parse_plan, point3
-from missions.config.toml import ConfigError, Table, is_number, is_positive_number, load_toml
+from missions.config.toml import ConfigError, Table, load_toml
 from missions.data import MISSIONS_DIR
 
 __all__ = [

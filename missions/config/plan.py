@@ -24,11 +24,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from autopilot.validation import is_finite_number
 from guidance.curves import Circle, HermiteCurve
 from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from guidance.planning import PlanSettings
 from guidance.ptframe import APPENDIX_B_POINTS
-from missions.config.toml import ConfigError, Table, is_number, load_toml
+from missions.config.toml import ConfigError, Table, load_toml
 
 __all__ = ["PlanConfig", "PlanConfigError", "load_plan", "parse_plan", "point3"]
 
@@ -111,7 +112,7 @@ def parse_plan(data: dict[str, Any], path: Path | str = "<mission>") -> PlanConf
         rows = []
         for i, row in enumerate(ref):
             if not isinstance(row, list) or len(row) != 3 or not all(
-                is_number(x) and math.isfinite(x) for x in row
+                is_finite_number(x) for x in row
             ):
                 raise pl.error(f"reference[{i}]", f"expected [x, y, z] (3 finite numbers), got {row!r}")
             rows.append(point3(row))

@@ -3,24 +3,24 @@
 :class:`Table` wraps one parsed TOML table with the file it came from and its key path; each getter
 checks one value and records the key as read, so that :meth:`Table.done` can refuse the keys nobody
 read (a typo fails loudly instead of being ignored). :func:`load_toml` reads a file into the tables
-the schemas walk. :func:`is_positive_number` is the one "finite number > 0" check of ``missions``.
+the schemas walk. What counts as a number is :mod:`autopilot.validation`'s (bools do not), the one
+check of ``sim`` and ``missions``.
 """
 
 from __future__ import annotations
 
-import math
 import tomllib
 from collections.abc import Iterable
 from enum import Enum
 from pathlib import Path
-from typing import Any, Literal, TypeGuard, TypeVar, overload
+from typing import Any, Literal, TypeVar, overload
+
+from autopilot.validation import is_finite_number, is_number
 
 __all__ = [
     "REQUIRED",
     "ConfigError",
     "Table",
-    "is_number",
-    "is_positive_number",
     "load_toml",
     "type_name",
 ]
@@ -43,16 +43,6 @@ def type_name(val: object) -> str:
     """The TOML name of a value's type ("string", "integer", "table", ...), for messages."""
     return {str: "string", bool: "boolean", int: "integer", float: "number", list: "list",
             dict: "table"}.get(type(val), type(val).__name__)
-
-
-def is_number(val: object) -> TypeGuard[int | float]:
-    """Whether ``val`` is a real number: an int or a float, not a bool (``True`` is no count)."""
-    return isinstance(val, int | float) and not isinstance(val, bool)
-
-
-def is_positive_number(val: object) -> bool:
-    """Whether ``val`` is a finite real number > 0 (a bool is not a number here)."""
-    return is_number(val) and math.isfinite(val) and val > 0
 
 
 def load_toml(path: str | Path, error: type[ConfigError] = ConfigError) -> dict[str, Any]:
@@ -110,9 +100,9 @@ class Table:
         val = self.raw(name, default)
         if not is_number(val):
             raise self.error(name, f"expected a number, got {type_name(val)} {val!r}")
-        x = float(val)
-        if not math.isfinite(x):
+        if not is_finite_number(val):
             raise self.error(name, f"must be finite, got {val!r}")
+        x = float(val)
         if positive and not x > 0:
             raise self.error(name, f"must be > 0, got {val!r}")
         if nonneg and x < 0:
@@ -176,9 +166,9 @@ class Table:
             raise self.error(name, f"expected a list of {what}, got {type_name(val)} {val!r}")
         if length is not None and len(val) != length:
             raise self.error(name, f"expected {length} numbers, got {len(val)}")
-        out = tuple(float(x) for x in val)
-        if not all(math.isfinite(x) for x in out):
+        if not all(is_finite_number(x) for x in val):
             raise self.error(name, f"entries must be finite, got {val!r}")
+        out = tuple(float(x) for x in val)
         if positive and not all(x > 0 for x in out):
             raise self.error(name, f"entries must be > 0, got {val!r}")
         return out

@@ -14,6 +14,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 from autopilot.modes import LandedState, Mode, Result, VtolState
+from autopilot.validation import is_finite_number, is_positive_number
 
 __all__ = [
     "PX4_DISTINCT_API_PORTS",
@@ -127,7 +128,7 @@ class Link(ABC):
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise LinkError(f"a link needs n >= 1 vehicles, got {n!r}")
         for name, v in (("stream_hz", stream_hz), ("stale_after_s", stale_after_s)):
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+            if not is_positive_number(v):
                 raise LinkError(f"{name} must be a finite number > 0, got {v!r}")
         self._n = n
         self._stream_dt = 1.0 / stream_hz
@@ -172,7 +173,7 @@ class Link(ABC):
         With observers, the advance stops at its start, at every instant one of them asks for and at
         its end, and calls each observer's :meth:`LinkObserver.on_advance` there.
         """
-        if not math.isfinite(dt) or dt < 0:
+        if not is_finite_number(dt) or dt < 0:
             raise LinkError(f"dt must be a finite number >= 0, got {dt!r}")
         if not self._observers:
             self._step(dt)
@@ -261,7 +262,7 @@ class Link(ABC):
         """Send SET_ATTITUDE_TARGET now and keep re-sending it at ``stream_hz`` until replaced or stopped."""
         self._check(i)
         q = tuple(float(x) for x in q_wxyz)
-        if len(q) != 4 or not all(math.isfinite(x) for x in q) or not math.isfinite(thrust):
+        if len(q) != 4 or not all(math.isfinite(x) for x in q) or not is_finite_number(thrust):
             raise LinkError(f"attitude target must be 4 finite quaternion values and a finite thrust, "
                             f"got {q_wxyz!r}, {thrust!r}")
         self._sp[i] = (q, float(thrust))

@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import LocalTangentPlane
 from autopilot.modes import LandedState, Mode, Px4Mode, Result, VtolState, sim_mode_of
+from autopilot.validation import is_positive_number
 from autopilot.wire import MavlinkPeer
 from missions.link.base import (
     PX4_DISTINCT_API_PORTS,
@@ -94,7 +95,7 @@ class MavlinkLink(Link):
         if len(set(ports)) != n:
             raise LinkError(f"one UDP port per vehicle is needed, got {ports}")
         for v in (time_scale, command_timeout_s):
-            if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+            if not is_positive_number(v):
                 raise LinkError(f"time_scale and command_timeout_s must be > 0, got {v!r}")
         if signing_key is not None and (not isinstance(signing_key, bytes) or len(signing_key) != 32):
             raise LinkError("signing_key must be 32 bytes or None")
@@ -191,9 +192,10 @@ class MavlinkLink(Link):
                 if m.get_srcSystem() != p.sysid or m.get_srcComponent() != 1:
                     continue
                 p.addr = (addr[0], addr[1])
-                self._on(p, m)
+                self._handle_message(p, m)
 
-    def _on(self, p: _Peer, m: mavlink.MAVLink_message) -> None:
+    def _handle_message(self, p: _Peer, m: mavlink.MAVLink_message) -> None:
+        """Take one message ``m`` heard from vehicle ``p`` into what the link knows of it."""
         t = self.time_s
         kind = m.get_type()
         if kind == "GLOBAL_POSITION_INT":
@@ -306,7 +308,7 @@ class MavlinkLink(Link):
 
     def _takeoff(self, i: int, altitude_m: float) -> LinkAck:
         p = self._peers[self._check(i)]
-        if not math.isfinite(altitude_m) or altitude_m <= 0:
+        if not is_positive_number(altitude_m):
             raise LinkError(f"takeoff altitude must be finite and > 0, got {altitude_m!r}")
         if p.home_alt is None:
             return LinkAck("takeoff", None, "home altitude unknown (no position yet)")

@@ -139,7 +139,7 @@ def reading_view(surface: Surface, tau: np.ndarray) -> tuple[np.ndarray, np.ndar
     return eye, up / np.linalg.norm(up)
 
 
-def _screen(ax: Axes3D, pts: np.ndarray) -> np.ndarray:
+def screen_points(ax: Axes3D, pts: np.ndarray) -> np.ndarray:
     """Screen coordinates (n, 2) of the 3-D points ``pts`` (n, 3) in ``ax``'s current view."""
     from mpl_toolkits.mplot3d import proj3d
 
@@ -173,7 +173,7 @@ def draw_formation(ax: Axes3D, surface: Surface, tau: np.ndarray, x: np.ndarray,
 
     def up_angle(roll: float) -> float:
         ax.view_init(elev=elev, azim=azim, roll=roll)
-        s = _screen(ax, ends)
+        s = screen_points(ax, ends)
         d = s[1] - s[0]
         return float(np.degrees(np.arctan2(d[1], d[0])))
 

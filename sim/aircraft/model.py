@@ -16,7 +16,6 @@ from __future__ import annotations
 import ctypes
 import io
 import math
-import numbers
 import os
 import re
 import sys
@@ -28,6 +27,7 @@ from typing import Any
 
 import jsbsim
 
+from autopilot.validation import is_finite_number, is_number, is_positive_number
 from sim.errors import (
     AircraftError,
     AtmosphereError,
@@ -113,9 +113,9 @@ class InitialConditions:
 
     def __post_init__(self) -> None:
         for name in ("lat_deg", "lon_deg", "ground_alt_m", "heading_deg", "airspeed_m_s", "pitch_deg"):
-            if not _is_finite_real(getattr(self, name)):
+            if not is_finite_number(getattr(self, name)):
                 raise InitialConditionError(f"{name} must be a finite number, got {getattr(self, name)!r}")
-        if self.alt_agl_m is not None and not (_is_finite_real(self.alt_agl_m) and self.alt_agl_m > 0):
+        if self.alt_agl_m is not None and not is_positive_number(self.alt_agl_m):
             raise InitialConditionError(f"alt_agl_m must be > 0 or None, got {self.alt_agl_m!r}")
         if abs(self.lat_deg) > 90:
             raise InitialConditionError(f"lat_deg must be within [-90, 90], got {self.lat_deg}")
@@ -245,7 +245,7 @@ class Aircraft:
         for prop, what in (("metrics/Sw-sqft", "wing area (<metrics><wingarea>)"),
                            ("inertia/mass-slugs", "mass (<mass_balance>)")):
             value = fdm[prop]
-            if not (math.isfinite(value) and value > 0):
+            if not is_positive_number(value):
                 raise MalformedAircraftError(f"{name}: the model has no positive {what}, got {value!r}")
         self._fdm, self._pm = fdm, pm
         fdm.set_dt(self._dt)
@@ -390,8 +390,7 @@ class Aircraft:
         values = (aileron, elevator, rudder, *lift_throttles, pusher_throttle)
         for i, v in enumerate(values):
             lo = -1.0 if i < 3 else 0.0
-            if not ((type(v) is float or (isinstance(v, numbers.Real) and not isinstance(v, bool)))
-                    and lo <= v <= 1.0):  # the range test is also False for NaN
+            if not (is_number(v) and lo <= v <= 1.0):  # the range test is also False for NaN
                 raise ControlError(f"{_CONTROL_NAMES[i]} must be a finite number within [{lo:g}, 1], "
                                    f"got {v!r}")
         for node, v in zip(self._write, values, strict=True):
@@ -406,7 +405,7 @@ class Aircraft:
         """Steady wind: the velocity of the air mass in NED (m/s), i.e. the direction it blows to."""
         values = (north_m_s, east_m_s, down_m_s)
         for axis, v in zip(("north_m_s", "east_m_s", "down_m_s"), values, strict=True):
-            if not _is_finite_real(v):
+            if not is_finite_number(v):
                 raise AtmosphereError(f"wind {axis} must be a finite number, got {v!r}")
         for node, v in zip(self._wind, values, strict=True):
             node.set_double_value(v / FT)
@@ -425,7 +424,7 @@ class Aircraft:
         if not isinstance(model, str) or model not in TURBULENCE_MODELS:
             raise AtmosphereError(f"turbulence model must be one of {sorted(TURBULENCE_MODELS)}, "
                                   f"got {model!r}")
-        if not (_is_finite_real(wind_at_6m_m_s) and wind_at_6m_m_s >= 0):
+        if not (is_finite_number(wind_at_6m_m_s) and wind_at_6m_m_s >= 0):
             raise AtmosphereError(f"wind_at_6m_m_s must be a finite number >= 0, got {wind_at_6m_m_s!r}")
         if not (isinstance(severity, int) and not isinstance(severity, bool) and 0 <= severity <= 7):
             raise AtmosphereError(f"severity must be an int within [0, 7], got {severity!r}")
@@ -451,14 +450,9 @@ class Aircraft:
 
 
 def _checked_dt(value: float) -> float:
-    if not (_is_finite_real(value) and 0 < value <= 1 / 200):
+    if not (is_finite_number(value) and 0 < value <= 1 / 200):
         raise PhysicsStepError(f"dt must be a number in (0, 1/200] s (physics at >= 200 Hz), got {value!r}")
     return float(value)
-
-
-def _is_finite_real(value: object) -> bool:
-    """A real number (not a bool, not a string) that is finite."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
 _CONTROL_NAMES = ("aileron", "elevator", "rudder", *(f"lift_throttles[{i}]" for i in range(N_LIFT)),

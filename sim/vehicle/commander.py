@@ -8,12 +8,12 @@ the command ends there (refused, or nothing to do), or None when the vehicle is 
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from collections.abc import Callable
 
 from autopilot.modes import LandedState, Mode, Result, VtolState
-from sim.vehicle.offboard import OffboardSetpoints, is_real
+from autopilot.validation import is_positive_number
+from sim.vehicle.offboard import OffboardSetpoints
 from sim.vehicle.records import CommandAck, FailsafeAction, VehicleEvent, VehicleParams
 
 __all__ = ["MAX_EVENTS", "Commander"]
@@ -85,7 +85,7 @@ class Commander:
 
     def check_takeoff(self, altitude_m: float, vtol_state: VtolState) -> CommandAck | None:
         alt = altitude_m
-        if not is_real(alt) or not math.isfinite(alt) or alt <= 0:
+        if not is_positive_number(alt):
             return self.ack("takeoff", Result.DENIED, f"altitude must be a finite number > 0, got {alt!r}")
         if not self.armed:
             return self.ack("takeoff", Result.DENIED, "disarmed: arm first")

@@ -5,20 +5,15 @@ checked on receipt, then held with the times of their streams, which the command
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Iterable
 from typing import Literal, overload
 
 from autopilot import quat_to_euler
+from autopilot.validation import is_finite_number, is_number
 from sim.errors import SetpointError
 from sim.vehicle.records import Quat, Vec3
 
-__all__ = ["OffboardSetpoints", "finite_tuple", "is_real"]
-
-
-def is_real(x: object) -> bool:
-    """A real number (Python or numpy), not a bool."""
-    return type(x) is float or (isinstance(x, numbers.Real) and not isinstance(x, bool))
+__all__ = ["OffboardSetpoints", "finite_tuple"]
 
 
 @overload
@@ -37,10 +32,9 @@ def finite_tuple(name: str, value: Iterable[object], n: int) -> tuple[float, ...
         raise SetpointError(f"{name} must hold {n} values, got {len(items)}")
     out = []
     for i, x in enumerate(items):
-        # `not is_real(x)` spelled out, so that the type checker narrows x to a real number
-        if type(x) is not float and (isinstance(x, bool) or not isinstance(x, numbers.Real)):
+        if not is_number(x):
             raise SetpointError(f"{name}[{i}] must be a number, got {type(x).__name__}")
-        if not math.isfinite(x):
+        if not is_finite_number(x):
             raise SetpointError(f"{name}[{i}] must be finite, got {x!r}")
         out.append(float(x))
     return tuple(out)
@@ -66,7 +60,7 @@ class OffboardSetpoints:
         norm = math.sqrt(sum(x * x for x in q))
         if abs(norm - 1.0) > 1e-3:
             raise SetpointError(f"q_wxyz must be a unit quaternion, got norm {norm:.6g}")
-        if not is_real(thrust) or not 0.0 <= thrust <= 1.0:
+        if not is_number(thrust) or not 0.0 <= thrust <= 1.0:
             raise SetpointError(f"thrust must be a finite number within [0, 1], got {thrust!r}")
         roll, pitch, yaw = quat_to_euler(q)
         if t - self.attitude_last > loss_t:
@@ -82,7 +76,7 @@ class OffboardSetpoints:
             raise SetpointError("a position target needs position_ned and/or velocity_ned")
         pos = None if position_ned is None else finite_tuple("position_ned", position_ned, 3)
         vel = None if velocity_ned is None else finite_tuple("velocity_ned", velocity_ned, 3)
-        if yaw is not None and (not is_real(yaw) or not math.isfinite(yaw)):
+        if yaw is not None and not is_finite_number(yaw):
             raise SetpointError(f"yaw must be a finite number or None, got {yaw!r}")
         if t - self.position_last > loss_t:
             self.position_start = t

@@ -3,7 +3,6 @@ acknowledgements and the events of its log."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields
 from enum import Enum
 
@@ -17,6 +16,7 @@ from autopilot import (
     VtolParams,
 )
 from autopilot.modes import LandedState, Mode, Result, VtolState
+from autopilot.validation import is_finite_number
 from sim.errors import VehicleParamError
 
 __all__ = ["CommandAck", "FailsafeAction", "Quat", "Vec3", "VehicleEvent", "VehicleParams", "VehicleState"]
@@ -124,7 +124,7 @@ class VehicleParams:
                     raise VehicleParamError(f"VehicleParams.{f.name} must be {kinds[f.name].__name__}, "
                                             f"got {type(v).__name__}")
                 continue
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            if not is_finite_number(v):
                 raise VehicleParamError(f"VehicleParams.{f.name} must be a finite number, got {v!r}")
             if f.name in ("trans_pitch",):
                 if not -20.0 <= v <= 20.0:

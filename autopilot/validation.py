@@ -1,12 +1,48 @@
-"""Scalar input checks shared by the autopilot layer (plain floats: these run in every control step)."""
+"""Scalar input checks: the one "is this a usable number" test of the layers above (``sim``,
+``missions``), and the autopilot's own checks (plain floats: these run in every control step)."""
 
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
-from typing import TypeVar
+from typing import TypeGuard, TypeVar
 
 from .errors import AutopilotTypeError, NonFiniteError, ParameterError, ShapeError, TimeStepError
+
+__all__ = [
+    "check_dt",
+    "checked_params",
+    "finite",
+    "finite3",
+    "is_finite_number",
+    "is_number",
+    "is_positive_number",
+    "ordered",
+    "param",
+]
+
+
+def is_number(x: object) -> TypeGuard[int | float]:
+    """Whether ``x`` is a real number (int, float or a numpy real), not a bool: ``True`` is no count."""
+    return type(x) is float or (isinstance(x, numbers.Real) and not isinstance(x, bool))
+
+
+def is_finite_number(x: object) -> TypeGuard[int | float]:
+    """Whether ``x`` is a real number (:func:`is_number`) with a finite float value."""
+    if type(x) is float:
+        return x - x == 0.0  # fast path: x - x is NaN for NaN and ±inf
+    if not is_number(x):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an int too large for a float
+        return False
+
+
+def is_positive_number(x: object) -> TypeGuard[int | float]:
+    """Whether ``x`` is a finite real number > 0 (:func:`is_finite_number`)."""
+    return is_finite_number(x) and bool(x > 0)
 
 
 def _to_float(value: object) -> float:
