@@ -20,6 +20,7 @@ from .fields import FIELD_NAMES, FieldTerms, GuidingField, make_field
 from .graph import Formation, Graph
 from .integrators import rk4_substeps
 from .ptframe import PTFrameSurface, appendix_a_surface, appendix_b_surface
+from .registry import SURFACES, check_all_surfaces
 from .surfaces import (
     CirclePath,
     Cylinder,
@@ -33,6 +34,7 @@ from .surfaces import (
 
 __all__ = [
     "FIELD_NAMES",
+    "SURFACES",
     "AppendixACurve",
     "AssumptionViolation",
     "C2Profile",
@@ -63,6 +65,7 @@ __all__ = [
     "UnknownFieldError",
     "appendix_a_surface",
     "appendix_b_surface",
+    "check_all_surfaces",
     "check_surface",
     "make_field",
     "rk4_substeps",

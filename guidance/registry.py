@@ -1,7 +1,9 @@
-"""Every built-in surface, each with a representative instance and a τ box to test it on.
+"""The public surface checker's catalogue: every built-in surface, with an instance and a τ box.
 
-``check_all_surfaces()`` runs :func:`guidance.surfaces.check_surface` over all of them; the test
-suite runs it once per entry, so a new surface type is covered by adding it here.
+``check_all_surfaces()`` runs :func:`guidance.surfaces.check_surface` over all of them (as Gymnasium
+ships its env checker and runs it over every registered environment); the test suite runs it once
+per entry, so a new surface type is covered by adding it here. A user checks their own surface with
+``check_surface`` directly.
 """
 
 from __future__ import annotations
