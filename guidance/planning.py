@@ -41,7 +41,7 @@ from typing import TypedDict
 import numpy as np
 from scipy.optimize import minimize
 
-from ._validation import as_float_array, positive
+from ._validation import as_float_array, count, positive
 from .curves import C2Profile, Curve
 from .errors import GuidanceTypeError, ParameterError
 from .obstacles import Obstacle, check_obstacles, signed_distances
@@ -102,9 +102,7 @@ class PlanSettings:
         if self.beta_max > math.pi:
             raise ParameterError(f"beta_max must be <= π, got {self.beta_max!r}")
         for name, lo in (("n_tau_f", 8), ("max_iterations", 0), ("grid_k", 2), ("grid_beta", 3)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-                raise ParameterError(f"{name} must be an integer >= {lo}, got {v!r}")
+            object.__setattr__(self, name, count(name, getattr(self, name), lo))
         th = self.theta0
         if isinstance(th, bool) or not isinstance(th, int | float) or not math.isfinite(th):
             raise ParameterError(f"theta0 must be a finite number, got {th!r}")

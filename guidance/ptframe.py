@@ -202,7 +202,6 @@ class PTFrameSurface:
         self._b_const = self.rotation.constant_value
         # the reference as a HermiteCurve when it is one (its segments become the pieces)
         self._hermite_ref = reference if isinstance(reference, HermiteCurve) else None
-        self._hermite = self._hermite_ref is not None
         # the package's own curves skip re-validating tau (already checked here)
         own = (HermiteCurve, Line, Circle, AppendixACurve)
         self._ref_eval = reference.evaluate if isinstance(reference, own) else (
@@ -441,7 +440,7 @@ class PTFrameSurface:
         j = np.searchsorted(self._inner, x, side="right")  # clamped to 0..J-1
         row = ((x - self._starts[j])[:, None, None] ** _POW6 @ self._table[j])[:, 0]
         r = np.ascontiguousarray(row.T)  # (K, n): rows are contiguous from here on
-        if self._hermite:
+        if self._hermite_ref is not None:
             c = r[:12].reshape(4, 3, -1)
             sig2, f1a, f2a, f2f1, trip, th, dth = r[12:19]
         else:

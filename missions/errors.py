@@ -1,7 +1,7 @@
 """Errors of the command line that are not about a file: an option out of range or two that conflict.
 
 The mission files' readers raise :class:`missions.config.toml.ConfigError` (one subclass per schema);
-the CLI prints either as one ``dngvf CMD: error: …`` line (see :data:`missions.cli.USER_ERRORS`).
+the CLI prints either as one ``dngvf CMD: error: …`` line (see :data:`missions.cli.main.USER_ERRORS`).
 """
 
 from __future__ import annotations

@@ -177,11 +177,11 @@ def make_link(mission: FlightMission, endpoint: str | None = None, *, time_scale
                        time_scale=time_scale)
 
 
-def _with_connect_timeout(plan: MissionPlan, timeout_s: float) -> MissionPlan:
-    t = timeout_s
-    if not is_positive_number(t):
-        raise RunnerError(f"connect timeout must be a finite number of seconds > 0, got {t!r}")
-    return replace(plan, connect_timeout_s=float(t))
+def _connect_timeout(timeout_s: float) -> float:
+    """``timeout_s`` as seconds, refused unless a finite number > 0."""
+    if not is_positive_number(timeout_s):
+        raise RunnerError(f"connect timeout must be a finite number of seconds > 0, got {timeout_s!r}")
+    return float(timeout_s)
 
 
 # -- the recorder --------------------------------------------------------------------------------
@@ -275,7 +275,7 @@ class Runner:
         self.planned = planned if planned is not None else plan_flight(mission)
         plan = make_plan(mission, self.planned)
         if connect_timeout_s is not None:
-            plan = _with_connect_timeout(plan, connect_timeout_s)
+            plan = replace(plan, connect_timeout_s=_connect_timeout(connect_timeout_s))
         self.plan = plan
 
     def _header(self) -> dict[str, Any]:
@@ -301,7 +301,7 @@ class Runner:
                 self._on_sample(t, stage)
 
         rec = _Recorder(self.link, log, 1.0 / m.log_rate_hz, lambda: client.stage, sampled)
-        self._t_guidance: list[float] = []
+        self._t_formation0: float | None = None  # link time the formation phase began
         self._client = client
         self.link.add_observer(rec)
         try:
@@ -335,8 +335,8 @@ class Runner:
 
     def _tick(self, log: FlightLog, rec: _Recorder, tk: GuidanceTick) -> None:
         log.tau_substep_limit_hits = self._client.tau_substep_limit_hits  # for the summaries on the way
-        if not self._t_guidance:  # the formation phase began one guidance period before its first tick
-            self._t_guidance.append(tk.time_s - 1.0 / self.mission.rate_hz)
+        if self._t_formation0 is None:  # the formation phase began one guidance period before its first tick
+            self._t_formation0 = tk.time_s - 1.0 / self.mission.rate_hz
             rec.first_tick()
         ticks = {}
         for row, i in enumerate(tk.members):
@@ -345,7 +345,7 @@ class Runner:
                                   _floats3(np.ravel(tk.e_s[row])),
                                   (float(tk.e_c[row, 0]), float(tk.e_c[row, 1])),
                                   _floats3(tk.velocity_cmd_enu[row]))
-        t_form = tk.time_s - self._t_guidance[0]
+        t_form = tk.time_s - self._t_formation0
         log.sample(tk.time_s, Stage.GUIDANCE.value, self.link.telemetry_all(), rec.setpoints, ticks,
                    t_formation=t_form)
         frac = t_form / self.mission.duration_s
@@ -368,7 +368,7 @@ def fly(mission: FlightMission, out_dir: Path | str, *, endpoint: str | None = N
     if planned is None:
         planned = plan_flight(mission)  # plan once and refuse before the run directory exists
     if connect_timeout_s is not None:
-        _with_connect_timeout(make_plan(mission, planned), connect_timeout_s)  # refuse before the run dir
+        _connect_timeout(connect_timeout_s)  # refuse before the run dir
     prepare_run_dir(out_dir)  # refuse before anything flies
     link = make_link(mission, endpoint, time_scale=time_scale)
     try:

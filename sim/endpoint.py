@@ -108,7 +108,7 @@ class ParamSpec:
     """One PX4-named parameter: where it lives, its MAVLink type and its allowed range."""
 
     name: str
-    attr: str | None  # VehicleParams field it writes (None: the endpoint's own, e.g. MIS_TAKEOFF_ALT)
+    attr: str | None  # VehicleParams field it reads and writes (None: read-only, e.g. FW_R_LIM, MAV_SYS_ID)
     default: float
     lo: float
     hi: float
@@ -176,6 +176,9 @@ class EndpointConfig:
     rates: StreamRates = field(default_factory=StreamRates)
     signing_key: bytes | None = None
     link_id: int = 0
+    # PX4-named parameters set at start-up (as PX4's startup scripts run ``param set``), e.g.
+    # {"COM_OF_LOSS_T": 4.0}; each must be a writable parameter of the table, within its range
+    params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}), hash=False)
 
     def __post_init__(self) -> None:
         for n in ("system_id", "component_id"):
@@ -191,6 +194,20 @@ class EndpointConfig:
         k = self.signing_key
         if k is not None and (not isinstance(k, bytes) or len(k) != 32):
             raise EndpointConfigError("EndpointConfig.signing_key must be 32 bytes or None")
+        if not isinstance(self.params, Mapping):
+            raise EndpointConfigError(f"EndpointConfig.params must be a mapping, got {self.params!r}")
+        table = {p.name: p for p in _param_table()}
+        for name, value in self.params.items():
+            spec = table.get(name) if isinstance(name, str) else None
+            if spec is None or not spec.writable:
+                writable = ", ".join(p.name for p in table.values() if p.writable)
+                raise EndpointConfigError(f"EndpointConfig.params: {name!r} is not a writable parameter "
+                                          f"(one of {writable})")
+            if not is_finite_number(value) or not spec.lo <= value <= spec.hi or (
+                    spec.is_int and value != int(value)):
+                kind = "an integer" if spec.is_int else "a number"
+                raise EndpointConfigError(f"EndpointConfig.params: {name} must be {kind} in "
+                                          f"[{spec.lo:g}, {spec.hi:g}], got {value!r}")
 
     @classmethod
     def px4_instance(cls, i: int, *, port: int = 14540, local_base: int = 14580,
@@ -258,6 +275,8 @@ class VehicleEndpoint:
         self._params = {p.name: p for p in _param_table()}
         self._param_names = tuple(self._params)
         self._own_params = {"MIS_TAKEOFF_ALT": self._vehicle_params().mis_takeoff_alt}
+        for name, value in cfg.params.items():
+            self._apply_param(self._params[name], float(value))
         self._vtol_takeoff = False  # NAV_VTOL_TAKEOFF: transition once the climb is done
         self._last_att: tuple[tuple[float, float, float, float], float, int] | None = None
         self._home_alt_msl: float | None = None

@@ -13,8 +13,9 @@ from __future__ import annotations
 import math
 import select
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 from autopilot.validation import is_positive_number
 from sim.endpoint import EndpointConfig, StreamRates, VehicleEndpoint
@@ -40,6 +41,8 @@ class ServerConfig:
     speed: float = 1.0  # simulated seconds per wall-clock second
     rates: StreamRates = field(default_factory=StreamRates)
     signing_key: bytes | None = None
+    params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}),  # every vehicle's
+                                        hash=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.world, WorldConfig):
@@ -57,11 +60,12 @@ class ServerConfig:
         s = self.speed
         if not is_positive_number(s) or s > 1000:
             raise ServerConfigError(f"ServerConfig.speed must be in (0, 1000], got {s!r}")
+        self.endpoint_config(0)  # refuses bad start-up parameters here, before any socket is bound
 
     def endpoint_config(self, i: int) -> EndpointConfig:
         return EndpointConfig(system_id=i + 1, bind_host=self.bind_host, local_port=self.local_port + i,
                               remote_host=self.remote_host, remote_port=self.port + i, rates=self.rates,
-                              signing_key=self.signing_key)
+                              signing_key=self.signing_key, params=self.params)
 
 
 @dataclass(frozen=True)

@@ -55,13 +55,15 @@ class Gcs:
 
 
 @contextmanager
-def dngvf_sim(vehicles: int, base: int, speed: float,
-              duration_s: float = 400.0) -> Iterator[subprocess.Popen[str]]:
+def dngvf_sim(vehicles: int, base: int, speed: float, duration_s: float = 400.0,
+              params: dict[str, float] | None = None) -> Iterator[subprocess.Popen[str]]:
     """``dngvf sim`` in a subprocess, vehicle i on ``base + i`` (sending from ``base + vehicles + i``),
-    yielded once it says it is ready; terminated (killed if it does not stop) on exit."""
+    with ``params`` set at start-up (``--param``), yielded once it says it is ready; terminated
+    (killed if it does not stop) on exit."""
+    flags = [f"--param={k}={v}" for k, v in (params or {}).items()]
     srv = subprocess.Popen([sys.executable, "-m", "missions.cli", "sim", "--vehicles", str(vehicles),
                             "--port", str(base), "--local-port", str(base + vehicles), "--speed", str(speed),
-                            "--duration", str(duration_s)],
+                            "--duration", str(duration_s), *flags],
                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert "ready" in (srv.stdout.readline() if srv.stdout else ""), "dngvf sim did not start"

@@ -130,9 +130,13 @@ def test_stale_vehicle_drops_out_others_go_on() -> None:
 def test_two_vehicles_over_mavlink_ground_to_formation() -> None:
     base = free_port_block(4)
     # 2 vehicles at 4x real time, well within what the server alone keeps up (bench_mavlink): on a
-    # CI machine whose other core runs another test it keeps the schedule (at 8x it fell behind)
+    # CI machine whose other core runs another test it keeps the schedule (at 8x it fell behind).
+    # COM_OF_LOSS_T = 1 s is PX4's tolerance to one second of the client's silence at real time; at
+    # 4x the same wall-clock tolerance is 4 s of simulated time (a client that stops streaming still
+    # loses its vehicles; one descheduled for 0.25 s by the other test no longer does)
     speed = 4.0
-    with dngvf_sim(2, base, speed), MavlinkLink(2, base_port=base, time_scale=speed) as link:
+    with (dngvf_sim(2, base, speed, params={"COM_OF_LOSS_T": speed * 1.0}),
+          MavlinkLink(2, base_port=base, time_scale=speed) as link):
         p = plan()
         res, heard = fly(link, p)
     check_formation(res, heard, p)

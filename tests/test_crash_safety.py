@@ -196,14 +196,15 @@ def test_every_write_leaves_whole_pieces(recorded_run: tuple[Path, _RecordingOs]
     docs = [json.loads(d) for d in rec.tmp_docs]
     assert len(docs) >= 6 and rec.sizes["summary.json.tmp"] == [len(d) for d in rec.tmp_docs]
     assert all(d["complete"] is False for d in docs[:-1]) and docs[-1]["complete"] is True
-    assert {"takeoff", "transition", "guidance"} <= {_stage_at(out, d["sim_time_s"]) for d in docs}
+    rows = strict_csv_rows(out / "log.csv")  # read once for every checkpoint's stage
+    assert {"takeoff", "transition", "guidance"} <= {_stage_at(rows, d["sim_time_s"]) for d in docs}
     assert json.loads((out / "summary.json").read_bytes()) == docs[-1]
     assert not (out / "summary.json.tmp").exists()
 
 
-def _stage_at(out: Path, t: float) -> str:
-    """The stage of the log row at time ``t`` (a summary checkpoint)."""
-    for r in strict_csv_rows(out / "log.csv"):
+def _stage_at(rows: list[list[str]], t: float) -> str:
+    """The stage of the log row (of ``rows``, log.csv's) at time ``t`` (a summary checkpoint)."""
+    for r in rows:
         if abs(float(r[0]) - t) < 1e-3:
             return r[CSV_COLUMNS.index("stage")]
     return "none"

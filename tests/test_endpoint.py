@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import random
+import re
 import socket
 import struct
 import time
@@ -15,7 +16,8 @@ from mavlink_helpers import Gcs, free_port_block
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.modes import Px4Mode
-from sim.endpoint import EndpointConfig, StreamRates, VehicleEndpoint
+from sim.endpoint import EndpointConfig, EndpointConfigError, StreamRates, VehicleEndpoint
+from sim.vehicle import FailsafeAction
 from sim.world import Placement, World, WorldConfig
 
 NAN = math.nan
@@ -580,3 +582,40 @@ def test_parameters_by_index_and_integer_bytewise(rig: Rig) -> None:
     g.send(g.mav.param_request_read_encode(1, 1, b"NO_SUCH_PARAM", -1), rig.addr)
     rig.run(0.02)
     assert not any(m.get_type() == "PARAM_VALUE" for m in g.msgs)  # PX4 does not answer unknown names
+
+
+def test_start_up_parameters_are_set_as_param_set_would_and_read_back() -> None:
+    world = World(WorldConfig())
+    base = free_port_block(2)
+    gcs = Gcs(base)
+    cfg = EndpointConfig(local_port=base + 1, remote_port=base,
+                         params={"COM_OF_LOSS_T": 4.0, "COM_OBL_RC_ACT": 4, "MIS_TAKEOFF_ALT": 35.0})
+    ep = VehicleEndpoint(world, 0, cfg)
+    try:
+        p = world.vehicle(0).params
+        assert p.com_of_loss_t == 4.0 and p.com_obl_rc_act is FailsafeAction.LAND  # PX4's 4 = land
+        gcs.send(gcs.mav.param_request_read_encode(1, 1, b"MIS_TAKEOFF_ALT", -1), ("127.0.0.1", base + 1))
+        gcs.send(gcs.mav.param_request_read_encode(1, 1, b"COM_OF_LOSS_T", -1), ("127.0.0.1", base + 1))
+        for _ in range(20):
+            world.step()
+            ep.poll()
+            ep.tick()
+        gcs.read()
+        got = {m.param_id: m.param_value for m in gcs.msgs if m.get_type() == "PARAM_VALUE"}
+        assert got == {"MIS_TAKEOFF_ALT": 35.0, "COM_OF_LOSS_T": 4.0}
+    finally:
+        ep.close()
+        gcs.close()
+
+
+@pytest.mark.parametrize(("params", "words"), [
+    ({"NOSUCH": 1.0}, "'NOSUCH' is not a writable parameter"),
+    ({"FW_AIRSPD_TRIM": 15.0}, "'FW_AIRSPD_TRIM' is not a writable parameter"),  # the airframe's
+    ({"COM_OF_LOSS_T": 0.0}, "COM_OF_LOSS_T must be a number in [0.05, 60]"),
+    ({"COM_OF_LOSS_T": NAN}, "COM_OF_LOSS_T must be a number in [0.05, 60]"),
+    ({"COM_OF_LOSS_T": True}, "COM_OF_LOSS_T must be a number in [0.05, 60]"),
+    ({"COM_OBL_RC_ACT": 3.5}, "COM_OBL_RC_ACT must be an integer in [3, 5]"),
+])
+def test_bad_start_up_parameters_are_refused_by_name(params: dict[str, float], words: str) -> None:
+    with pytest.raises(EndpointConfigError, match=re.escape(words)):
+        EndpointConfig(params=params)

@@ -25,7 +25,7 @@ def test_help_lists_the_flags() -> None:
     r = sim("--help")
     assert r.returncode == 0
     for flag in ("--vehicles", "--port", "--local-port", "--speed", "--seed", "--wind", "--bind", "--rate",
-                 "--signing-key", "--duration"):
+                 "--param", "--signing-key", "--duration"):
         assert flag in r.stdout
 
 
@@ -38,6 +38,10 @@ BAD = [
     (("--wind", "1e9,0,0"), "--wind"), (("--duration", "-1"), "--duration"),
     (("--spacing", "0"), "--spacing"),
     (("--rate", "attitude=-5"), "--rate"), (("--rate", "nosuch=5"), "--rate"),
+    (("--param", "COM_OF_LOSS_T=abc"), "--param"), (("--param", "COM_OF_LOSS_T"), "--param"),
+    (("--param", "NOSUCH=1"), "--param"), (("--param", "COM_OF_LOSS_T=100"), "--param"),  # range 0.05-60
+    (("--param", "FW_AIRSPD_TRIM=20"), "--param"),  # read-only: the airframe's, not settable
+    (("--param", "COM_OBL_RC_ACT=3.5"), "--param"),  # an integer parameter
     (("--signing-key", "abc"), "--signing-key"), (("--bind", "999.1.1.1"), "--bind"),
     (("--bogus",), "--bogus"),
     (("--port", "65530", "--vehicles", "10"), "--port"),

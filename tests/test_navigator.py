@@ -124,6 +124,16 @@ def test_loiter_roll_on_the_circle_is_the_coordinated_turn() -> None:
     assert loiter_roll(0.0, 0.0, 15.0, 0.0, (0.0, 0.0), r, 0.03, 1.0, 0.7) == 0.0  # at the centre: level
 
 
+def test_loiter_roll_law() -> None:
+    lim = math.radians(40.0)
+    # on the circle north of the centre, flying the clockwise tangent (east): the circle's own bank
+    r = loiter_roll(80.0, 0.0, 0.0, 15.0, (0.0, 0.0), 80.0, 0.03, 0.5, lim)
+    assert r == pytest.approx(math.atan(15.0**2 / (9.80665 * 80.0)), abs=1e-6)
+    # far away, flying away from the centre: turn hard (limited)
+    assert abs(loiter_roll(2000.0, 0.0, 15.0, 0.0, (0.0, 0.0), 80.0, 0.03, 0.5, lim)) == pytest.approx(lim)
+    assert loiter_roll(0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 80.0, 0.03, 0.5, lim) == 0.0  # no ground speed: level
+
+
 def test_new_parameters_reach_the_navigator() -> None:
     n = _nav()
     n.params = VehicleParams(mpc_land_speed=1.5, rtl_return_alt=30.0)

@@ -201,9 +201,10 @@ def test_same_command_over_mavlink_to_dngvf_sim(tmp_path: Path) -> None:
 
     # 2 vehicles at 4x real time, well within what the server alone keeps up (bench_mavlink): on a
     # CI machine whose other core runs another test it keeps the schedule (at 8x it fell behind)
+    # COM_OF_LOSS_T: PX4's 1 s of wall-clock silence at 4x is 4 s simulated (see test_client.py)
     base, speed = free_port_block(4), 4.0
     out = tmp_path / "udp"
-    with dngvf_sim(2, base, speed):
+    with dngvf_sim(2, base, speed, params={"COM_OF_LOSS_T": speed * 1.0}):
         assert main(["run", "sitl_8vtol", "--out", str(out), "--vehicles", "2", "--duration", "20", "--quiet",
                      "--endpoint", f"udp://127.0.0.1:{base}", "--time-scale", str(speed)]) == 0
     s = json.loads((out / "summary.json").read_text())

@@ -12,7 +12,7 @@ import pytest
 from autopilot import FwVelocityController, Tecs, euler_to_quat, quat_to_euler
 from autopilot.modes import LandedState, Mode, Result, VtolState
 from sim.errors import SetpointError, VehicleParamError
-from sim.vehicle import FailsafeAction, VehicleParams, VehicleState, loiter_roll
+from sim.vehicle import FailsafeAction, VehicleParams, VehicleState
 from sim.world import Placement, World, WorldConfig
 
 P = VehicleParams()
@@ -359,16 +359,6 @@ def test_state_is_frozen_and_consistent() -> None:
     assert w.ltp.to_ned(s.lat_deg, s.lon_deg, s.alt_msl_m) == pytest.approx(s.position_ned_m)
     assert s.landed_state is LandedState.IN_AIR and s.armed and s.mode is Mode.HOLD
     assert s.vtol_state is VtolState.FW and 0.0 <= s.throttle <= 1.0
-
-
-def test_loiter_roll_law() -> None:
-    lim = math.radians(40.0)
-    # on the circle, flying the clockwise tangent: the circle's own bank
-    r = loiter_roll(80.0, 0.0, 0.0, 15.0, (0.0, 0.0), 80.0, 0.03, 0.5, lim)
-    assert r == pytest.approx(math.atan(15.0**2 / (9.80665 * 80.0)), abs=1e-6)
-    # far away, flying away from the centre: turn hard (limited)
-    assert abs(loiter_roll(2000.0, 0.0, 15.0, 0.0, (0.0, 0.0), 80.0, 0.03, 0.5, lim)) == pytest.approx(lim)
-    assert loiter_roll(0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 80.0, 0.03, 0.5, lim) == 0.0
 
 
 def test_disarm_force_must_be_a_bool() -> None:

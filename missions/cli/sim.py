@@ -12,7 +12,7 @@ from typing import Any, NoReturn
 
 from missions.cli.options import int_in, positive_float, wind_ned
 from missions.errors import CommandLineError
-from sim.endpoint import StreamRates
+from sim.endpoint import EndpointConfigError, StreamRates
 from sim.server import ServerConfig, SimServer
 from sim.world import MAX_WIND_M_S, WorldConfig
 
@@ -33,6 +33,17 @@ def _key(text: str) -> bytes:
     if len(key) != 32:
         raise argparse.ArgumentTypeError("must be 64 hex digits (32 bytes)")
     return key
+
+
+def _param(text: str) -> tuple[str, float]:
+    name, eq, value = text.partition("=")
+    try:
+        v = float(value)
+    except ValueError:
+        v = math.nan
+    if not eq or not name.strip() or not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be NAME=VALUE with a finite VALUE, got {text!r}")
+    return name.strip().upper(), v
 
 
 def _rate(text: str) -> tuple[str, float]:
@@ -89,6 +100,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"steady wind (air-mass velocity, NED, m/s, |each| <= {MAX_WIND_M_S:g}), e.g. 3,0,0")
     p.add_argument("--spacing", type=positive_float(), default=10.0,
                    help="vehicles start this far apart along east (m, default 10)")
+    p.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
+                   help="set a PX4 parameter of every vehicle at start-up, e.g. COM_OF_LOSS_T=4; repeatable")
     p.add_argument("--rate", type=_rate, action="append", default=[], metavar="NAME=HZ",
                    help="telemetry rate override (simulated Hz), e.g. attitude=50; repeatable")
     p.add_argument("--signing-key", type=_key, default=None, metavar="HEX",
@@ -109,10 +122,14 @@ def run(args: argparse.Namespace) -> int:
         raise CommandLineError(f"--port {args.port} and --local-port {args.local_port} overlap for "
                                f"{n} vehicles (each needs {n} consecutive ports)")
     rates = StreamRates(**dict(args.rate))  # unnamed streams keep their defaults
-    cfg = ServerConfig(world=WorldConfig(n_vehicles=args.vehicles, spacing_m=args.spacing, seed=args.seed,
-                                         wind_ned_m_s=args.wind),
-                       port=args.port, local_port=args.local_port, bind_host=args.bind,
-                       remote_host=args.remote, speed=args.speed, rates=rates, signing_key=args.signing_key)
+    try:
+        cfg = ServerConfig(world=WorldConfig(n_vehicles=args.vehicles, spacing_m=args.spacing, seed=args.seed,
+                                             wind_ned_m_s=args.wind),
+                           port=args.port, local_port=args.local_port, bind_host=args.bind,
+                           remote_host=args.remote, speed=args.speed, rates=rates,
+                           signing_key=args.signing_key, params=dict(args.param))
+    except EndpointConfigError as exc:  # the only endpoint settings not checked above are --param's
+        raise CommandLineError(f"--param: {exc}") from None
     stopping = []
 
     def _stop(signum: int, frame: object) -> None:

@@ -363,7 +363,7 @@ def _parse_planning(data: dict[str, Any], p: Path, reference: tuple[tuple[float,
 
 
 def resolve_mission(name: str | Path) -> Path:
-    """A path as given, else the bundled ``missions/<name>.toml``."""
+    """A path as given, else the bundled ``missions/data/<name>.toml``."""
     p = Path(name)
     if p.exists() or p.suffix:
         return p

@@ -26,8 +26,8 @@ package versions), :mod:`~missions.logs.samples` (setpoints and guidance ticks a
 :mod:`~missions.logs.flight_log` (:class:`FlightLog`, which writes them all).
 """
 
-from missions.logs.csv import CSV_COLUMNS, CsvLog
-from missions.logs.files import LogError, RunDirExistsError, WholeWrites, prepare_run_dir, replace_durably
+from missions.logs.csv import CSV_COLUMNS
+from missions.logs.files import LogError, RunDirExistsError, prepare_run_dir
 from missions.logs.flight_log import FlightLog
 from missions.logs.samples import Setpoint, TickSample
 from missions.logs.summary import SUMMARY_KEYS, Metrics, MetricsAccumulator, RunStatus, package_versions
@@ -36,7 +36,6 @@ from missions.logs.tlog import TlogWriter
 __all__ = [
     "CSV_COLUMNS",
     "SUMMARY_KEYS",
-    "CsvLog",
     "FlightLog",
     "LogError",
     "Metrics",
@@ -46,8 +45,6 @@ __all__ = [
     "Setpoint",
     "TickSample",
     "TlogWriter",
-    "WholeWrites",
     "package_versions",
     "prepare_run_dir",
-    "replace_durably",
 ]

@@ -41,6 +41,7 @@ class FlightLog:
         self._window = window
         self._origin_alt = origin_alt_m
         self._wall0 = time.perf_counter()
+        self._packages = package_versions()  # looked up once, not at every summary rewrite
         epoch = time.time()
         self._tlogs = [TlogWriter(self.dir / f"vehicle{i}.tlog", i + 1, epoch) for i in range(n)]
         self._csv = CsvLog(self.dir / "log.csv")
@@ -116,7 +117,7 @@ class FlightLog:
             "status": self.status.value,
             "complete": self.status is RunStatus.COMPLETE,
             "error": self.error or None,
-            "packages": package_versions(),
+            "packages": dict(self._packages),
             "sim_time_s": self._sim_time,
             "wall_time_s": wall,
             "real_time_factor": self._sim_time / wall if wall > 0 else None,

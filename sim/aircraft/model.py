@@ -390,7 +390,8 @@ class Aircraft:
         values = (aileron, elevator, rudder, *lift_throttles, pusher_throttle)
         for i, v in enumerate(values):
             lo = -1.0 if i < 3 else 0.0
-            if not (is_number(v) and lo <= v <= 1.0):  # the range test is also False for NaN
+            # type(v) is float: is_number's own fast path, inlined (this runs every attitude step)
+            if not ((type(v) is float or is_number(v)) and lo <= v <= 1.0):  # NaN fails the range test
                 raise ControlError(f"{_CONTROL_NAMES[i]} must be a finite number within [{lo:g}, 1], "
                                    f"got {v!r}")
         for node, v in zip(self._write, values, strict=True):

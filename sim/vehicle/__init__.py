@@ -4,11 +4,11 @@ Split as PX4 splits its firmware, data flowing one way: the :mod:`~sim.vehicle.c
 the state (arming, modes, failsafes), the :mod:`~sim.vehicle.navigator` turns the active mode into
 setpoints (take-off, loiter, RTL, land), the :mod:`~sim.vehicle.controllers` (from ``autopilot/``)
 fly them; :mod:`~sim.vehicle.offboard` holds the offboard setpoints received and
-:mod:`~sim.vehicle.vehicle` composes the parts over one :class:`~sim.aircraft.Aircraft`.
+:mod:`~sim.vehicle.vehicle` composes the parts over one :class:`~sim.aircraft.Aircraft`. The modes
+and states a vehicle reports (``Mode``, ``VtolState``, ``LandedState``, ``Result``) are
+:mod:`autopilot.modes`'s.
 """
 
-from autopilot.modes import LandedState, Mode, Result, VtolState
-from sim.vehicle.navigator import loiter_roll
 from sim.vehicle.records import (
     CommandAck,
     FailsafeAction,
@@ -23,15 +23,10 @@ from sim.vehicle.vehicle import Vehicle
 __all__ = [
     "CommandAck",
     "FailsafeAction",
-    "LandedState",
-    "Mode",
     "Quat",
-    "Result",
     "Vec3",
     "Vehicle",
     "VehicleEvent",
     "VehicleParams",
     "VehicleState",
-    "VtolState",
-    "loiter_roll",
 ]

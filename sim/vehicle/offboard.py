@@ -87,7 +87,6 @@ class OffboardSetpoints:
     def followed(self, fixed_wing: bool) -> tuple[float, float]:
         """(last receipt, start of the unbroken stream) of the setpoints the current flight follows:
         attitude in fixed-wing flight (PX4 ignores velocity-only setpoints there), any in MC."""
-        if fixed_wing or not self.position_latest:
-            if fixed_wing or self.attitude_last >= self.position_last:
-                return self.attitude_last, self.attitude_start
+        if fixed_wing or (not self.position_latest and self.attitude_last >= self.position_last):
+            return self.attitude_last, self.attitude_start
         return self.position_last, self.position_start

@@ -59,7 +59,6 @@ class Vehicle:
         self._steps = 0
         self._estimate = s  # the aircraft state as of the last outer-loop run
         self._pos = self._ned(s)
-        self._on_ground = s.on_ground
         airborne_fw = not s.on_ground and s.airspeed_m_s >= p.vtol.vt_arsp_trans
         self.offboard = OffboardSetpoints()
         self.commander = Commander(p, lambda: self.time_s, self.offboard, armed=not s.on_ground)
@@ -155,7 +154,7 @@ class Vehicle:
     # ----------------------------------------------------------------- commands
     def arm(self) -> CommandAck:
         cmd = self.commander
-        ack = cmd.check_arm(self._on_ground)
+        ack = cmd.check_arm(self._estimate.on_ground)
         if ack is not None:
             return ack
         cmd.armed = True
@@ -167,7 +166,7 @@ class Vehicle:
     def disarm(self, force: bool = False) -> CommandAck:
         """Disarm on the ground; in the air only with ``force`` (the aircraft then falls)."""
         cmd = self.commander
-        ack = cmd.check_disarm(force, self._on_ground)
+        ack = cmd.check_disarm(force, self._estimate.on_ground)
         if ack is not None:
             return ack
         self._disarm("disarm command" + (" (forced)" if force else ""))
@@ -180,7 +179,7 @@ class Vehicle:
         ack = cmd.check_takeoff(alt, self.vtol_state)
         if ack is not None:
             return ack
-        self.navigator.start_takeoff(alt, self._on_ground, self._pos)
+        self.navigator.start_takeoff(alt, self._estimate.on_ground, self._pos)
         cmd.set_mode(Mode.TAKEOFF, f"takeoff to {alt:g} m")
         return cmd.ack("takeoff", Result.ACCEPTED)
 
@@ -188,7 +187,7 @@ class Vehicle:
         """Front (``to_fw=True``) or back transition, from HOLD in the air (as DO_VTOL_TRANSITION)."""
         cmd = self.commander
         vs = self.vtol_state
-        ack = cmd.check_transition(to_fw, vs, self._on_ground)
+        ack = cmd.check_transition(to_fw, vs, self._estimate.on_ground)
         if ack is not None:
             return ack
         name = "transition_to_fw" if to_fw else "transition_to_mc"
@@ -204,7 +203,7 @@ class Vehicle:
     def set_mode(self, mode: Mode) -> CommandAck:
         """Switch to HOLD, OFFBOARD, RTL or LAND (TAKEOFF and TRANSITION have their own commands)."""
         cmd = self.commander
-        ack = cmd.check_set_mode(mode, self.time_s, self.vtol_state, self._on_ground)
+        ack = cmd.check_set_mode(mode, self.time_s, self.vtol_state, self._estimate.on_ground)
         if ack is not None:
             return ack
         if mode is Mode.OFFBOARD:
@@ -255,7 +254,7 @@ class Vehicle:
         cmd, nav, ctl = self.commander, self.navigator, self.controllers
         self._pos = pos = self._ned(s)
         vel = s.vel_ned_m_s
-        self._on_ground = on_ground = s.on_ground
+        on_ground = s.on_ground
         if not cmd.armed:
             ctl.off()
             return
