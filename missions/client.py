@@ -214,6 +214,9 @@ class MissionClient:
         self._ctl = [FwVelocityController(plan.lateral, plan.tecs) for _ in range(link.n)]
         self._fields: dict[tuple[int, ...], g.GuidingField] = {}
         self._reason = ""  # why the team was lost, when a step can tell better than "no vehicle left"
+        # link time at which each vehicle accepted its last mode change: a mode heard no later than
+        # that (a HEARTBEAT sent before the switch and read after its ACK) says nothing of the new mode
+        self._mode_set_at = [-math.inf] * link.n
         self.tau_substep_limit_hits = 0  # guidance ticks whose τ sub-steps were cut to max_tau_substeps
         self.stage = Stage.CONNECT
 
@@ -361,8 +364,14 @@ class MissionClient:
         while self.link.time_s < t_end:
             self.link.advance(1.0 / self.plan.guidance_hz)
             self._tick(1.0 / self.plan.guidance_hz, record=False)
-        self._retry("offboard", lambda i: self.link.set_mode(i, Mode.OFFBOARD), self.plan.command_attempts)
+        self._retry("offboard", self._set_offboard, self.plan.command_attempts)
         self._log(f"offboard: {self._members}")
+
+    def _set_offboard(self, i: int) -> LinkAck:
+        ack = self.link.set_mode(i, Mode.OFFBOARD)
+        if ack.accepted:
+            self._mode_set_at[i] = self.link.time_s
+        return ack
 
     def guide(self) -> None:
         """Guidance at ``guidance_hz`` for ``duration_s``; stale vehicles drop out."""
@@ -376,7 +385,7 @@ class MissionClient:
             self._check_stale()
             for i in list(self._members):
                 t = self._tel(i)
-                if t is not None and t.mode is not Mode.OFFBOARD:
+                if t is not None and t.mode is not Mode.OFFBOARD and t.mode_heard_s > self._mode_set_at[i]:
                     self._drop(i, f"left OFFBOARD (mode {getattr(t.mode, 'name', t.mode)})")
             if self._members:
                 self._tick(now - last)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from pathlib import Path
@@ -22,7 +23,7 @@ from missions.client import (
     MissionResult,
     Stage,
 )
-from missions.link import InProcessLink, Link, LinkAck, MavlinkLink
+from missions.link import InProcessLink, Link, LinkAck, MavlinkLink, Telemetry
 from sim.world import World, WorldConfig
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -269,3 +270,35 @@ def test_describe_links() -> None:
     base = free_port_block(3)
     with MavlinkLink(2, ports=(base + 2, base)) as link:
         assert link.describe() == f"udp://127.0.0.1:{base + 2},{base}" and link.ports == (base + 2, base)
+
+
+def _offboard_team(duration: float) -> tuple[InProcessLink, MissionClient, float]:
+    link = InProcessLink(World(WorldConfig(n_vehicles=2)))
+    c = MissionClient(link, plan(duration))
+    for step in (c.connect, c.arm, c.takeoff, c.transition, c.start_offboard):
+        step()
+    return link, c, link.time_s  # both accepted OFFBOARD no later than this
+
+
+@pytest.mark.parametrize("heard_after_switch", [False, True])
+def test_a_mode_is_judged_only_from_information_newer_than_the_switch(heard_after_switch: bool) -> None:
+    """PX4 SITL, seen: a HEARTBEAT sent before OFFBOARD was accepted (HOLD) is read after its ACK.
+    It says nothing of the new mode; a HOLD heard after the switch does mean the vehicle left."""
+    link, c, switched = _offboard_team(10.0)
+    real = link.telemetry
+
+    def telemetry(i: int) -> Telemetry | None:
+        t = real(i)
+        if i != 1 or t is None or link.time_s > switched + 1.0:  # one HEARTBEAT period of PX4
+            return t
+        heard = link.time_s if heard_after_switch else switched - 0.05
+        return dataclasses.replace(t, mode=Mode.HOLD, mode_time_s=heard)
+
+    link.telemetry = telemetry  # type: ignore[method-assign]
+    c.guide()
+    res = c.result(True)
+    if heard_after_switch:
+        assert res.members == (0,) and res.dropped[0][0] == 1
+        assert any("vehicle 1 dropped: left OFFBOARD (mode HOLD)" in e for e in res.events)
+    else:
+        assert res.members == (0, 1) and res.dropped == ()

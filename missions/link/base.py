@@ -65,6 +65,13 @@ class Telemetry:
     landed_state: LandedState
     mode: Mode | None  # None: a PX4 mode with no counterpart here (POSCTL, MISSION …)
     armed: bool
+    # link clock when ``mode`` was heard (the HEARTBEAT over MAVLink); None: with the position
+    mode_time_s: float | None = None
+
+    @property
+    def mode_heard_s(self) -> float:
+        """Link time of the information ``mode`` comes from."""
+        return self.time_s if self.mode_time_s is None else self.mode_time_s
 
     @property
     def altitude_m(self) -> float:

@@ -230,12 +230,13 @@ class MavlinkLink(Link):
         lat, lon, alt = g.lat * 1e-7, g.lon * 1e-7, g.alt / 1000.0
         n, e, d = self.origin.to_ned(lat, lon, alt)
         p.tel = Telemetry(p.global_position_t, (n, e, d), (g.vx / 100.0, g.vy / 100.0, g.vz / 100.0), p.att,
-                          p.airspeed, lat, lon, alt, p.vtol, p.landed, p.mode, p.armed)
+                          p.airspeed, lat, lon, alt, p.vtol, p.landed, p.mode, p.armed, p.hb_t)
 
     def telemetry(self, i: int) -> Telemetry | None:
         p = self._peers[self._check(i)]
         t = p.tel
-        if t is not None and (t.mode is not p.mode or t.armed != p.armed or t.vtol_state is not p.vtol
+        if t is not None and (t.mode is not p.mode or t.mode_time_s != p.hb_t or t.armed != p.armed
+                              or t.vtol_state is not p.vtol
                               or t.landed_state is not p.landed or t.euler_rad != p.att):
             self._update(p)  # newer heartbeat/state/attitude than the last position
         return p.tel
