@@ -44,6 +44,8 @@ from .params import (
     McPositionParams,
     TecsParams,
     VtolParams,
+    px4_values,
+    with_px4_values,
 )
 from .tecs import Tecs, TecsMode, TecsOutput
 from .vtol import VtolEvent, VtolOutput, VtolTransition
@@ -90,10 +92,12 @@ __all__ = [
     "heading_ned_from_enu_angle",
     "mix_quad_x",
     "ned_to_enu",
+    "px4_values",
     "quat_conjugate",
     "quat_multiply",
     "quat_rotate",
     "quat_to_euler",
     "thrust_to_attitude",
+    "with_px4_values",
     "wrap_pi",
 ]

@@ -11,8 +11,9 @@ constants and inverted limits (min > max) raise :class:`~autopilot.errors.Parame
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
-from typing import TYPE_CHECKING
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from .errors import AutopilotTypeError
 from .validation import ordered, param
@@ -280,3 +281,59 @@ class AirframeParams:
             if not isinstance(v, kind):
                 raise AutopilotTypeError(f"AirframeParams.{name} must be {kind.__name__}, "
                                          f"got {type(v).__name__}")
+
+
+# -- PX4 names ------------------------------------------------------------------------------------
+
+
+def _px4_fields(obj: DataclassInstance, prefix: str = "") -> list[tuple[str, str]]:
+    """(PX4 name, dotted path) of every numeric field of ``obj`` and its nested parameter sets."""
+    out: list[tuple[str, str]] = []
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        if is_dataclass(v) and not isinstance(v, type):
+            out.extend(_px4_fields(v, f"{prefix}{f.name}."))
+        elif isinstance(v, int | float) and not isinstance(v, bool):
+            out.append((f.name.upper(), prefix + f.name))
+    return out
+
+
+def px4_values(params: DataclassInstance, names: Iterable[str]) -> dict[str, float]:
+    """The values of the PX4 parameters ``names`` held by the parameter set ``params`` (any set of this
+    module, or one nesting them; a field ``fw_airspd_trim`` is ``FW_AIRSPD_TRIM``). Names ``params``
+    has no field for are left out."""
+    if not is_dataclass(params) or isinstance(params, type):
+        raise AutopilotTypeError(f"params must be a parameter set (dataclass), got {type(params).__name__}")
+    wanted = set(names)
+    out: dict[str, float] = {}
+    for name, path in _px4_fields(params):
+        if name in wanted and name not in out:
+            v: Any = params
+            for part in path.split("."):
+                v = getattr(v, part)
+            out[name] = float(v)
+    return out
+
+
+P = TypeVar("P", bound="DataclassInstance")
+
+
+def with_px4_values(params: P, values: Mapping[str, float]) -> P:
+    """A copy of the parameter set ``params`` with every field named after a PX4 parameter of ``values``
+    replaced, in every nested set that has it (TECS's and the attitude loop's FW_AIRSPD_TRIM alike);
+    names it has no field for are ignored. Each set is checked again, so a combination out of range
+    (FW_AIRSPD_MIN above FW_AIRSPD_TRIM) raises :class:`~autopilot.errors.ParameterError`."""
+    if not is_dataclass(params) or isinstance(params, type):
+        raise AutopilotTypeError(f"params must be a parameter set (dataclass), got {type(params).__name__}")
+    changes: dict[str, Any] = {}
+    for f in fields(params):
+        v = getattr(params, f.name)
+        if is_dataclass(v) and not isinstance(v, type):
+            nv = with_px4_values(v, values)
+            if nv is not v:
+                changes[f.name] = nv
+        elif f.name.upper() in values and isinstance(v, int | float) and not isinstance(v, bool):
+            new = values[f.name.upper()]
+            if new != v:
+                changes[f.name] = type(v)(new) if isinstance(v, int) and float(new).is_integer() else new
+    return replace(params, **changes) if changes else params

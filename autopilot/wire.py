@@ -10,12 +10,14 @@ MAVLink library, as PX4's ``mavlink`` module is part of its autopilot.
 from __future__ import annotations
 
 import math
+import struct
 import time
 from collections.abc import Callable
+from types import MappingProxyType
 
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["SIGNING_EPOCH", "MavlinkPeer", "clamp_i16", "clamp_i32", "deg_e7"]
+__all__ = ["SIGNING_EPOCH", "MavlinkPeer", "clamp_i16", "clamp_i32", "deg_e7", "param_value"]
 
 SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 µs since 2015-01-01 (Unix time)
 
@@ -84,3 +86,19 @@ def clamp_i32(x: float) -> int:
 def deg_e7(deg: float) -> int:
     """An angle in degrees as MAVLink's int32 degE7 (latitude, longitude)."""
     return clamp_i32(deg * 1e7)
+
+
+# how each integer type sits in the float field's four bytes (little-endian, low bytes first)
+_INT_PARAM_FORMATS = MappingProxyType({
+    mavlink.MAV_PARAM_TYPE_INT8: "<b3x", mavlink.MAV_PARAM_TYPE_UINT8: "<B3x",
+    mavlink.MAV_PARAM_TYPE_INT16: "<h2x", mavlink.MAV_PARAM_TYPE_UINT16: "<H2x",
+    mavlink.MAV_PARAM_TYPE_INT32: "<i", mavlink.MAV_PARAM_TYPE_UINT32: "<I"})
+
+
+def param_value(value: float, param_type: int) -> float:
+    """A PARAM_VALUE's number: REAL32 as sent; an integer type is carried bytewise in the float field
+    (PX4's PARAM_ENCODE_BYTEWISE), so its bits are read back as the integer."""
+    fmt = _INT_PARAM_FORMATS.get(param_type)
+    if fmt is None:
+        return float(value)
+    return float(struct.unpack(fmt, struct.pack("<f", value))[0])

@@ -1,8 +1,14 @@
-"""One MAVLink 2 UDP endpoint per simulated vehicle, with PX4 SITL's conventions.
+"""One MAVLink 2 UDP endpoint per simulated vehicle and link, with PX4 SITL's conventions.
 
 A :class:`VehicleEndpoint` makes vehicle ``i`` of a :class:`~sim.world.World` look like PX4 SITL
-instance ``i`` on its offboard/API link: system id ``i + 1``, component 1, sending from a local port
-(PX4: 14580 + i) to ``127.0.0.1:(port + i)`` and answering whoever last sent it a valid packet.
+instance ``i`` on one of its MAVLink links: system id ``i + 1``, component 1, sending from a local
+port to a remote one and answering whoever last sent it a valid packet. The offboard/API link
+(:meth:`EndpointConfig.px4_instance`) sends from 14580 + i to ``127.0.0.1:(14540 + i)``; the GCS link
+(:meth:`EndpointConfig.px4_gcs`) from 18570 + i to ``127.0.0.1:14550`` (every instance to the same
+port, told apart by system id), at PX4 SITL's GCS-link rates (:meth:`StreamRates.px4_gcs`). Both
+links of a vehicle are the same class and answer alike; what PX4 keeps per vehicle rather than per
+link (a VTOL take-off in progress, the attitude setpoint held, home) they share through one
+:class:`VehicleLinks`, which also sends a STATUSTEXT on every link, as PX4's ``mavlink_log`` does.
 
 It never blocks and never steps the world: the server (:mod:`sim.server`) steps the world and, between
 steps, calls :meth:`VehicleEndpoint.poll` (read and act on every waiting datagram) and
@@ -13,21 +19,24 @@ main << 16 | sub << 24), SYS_STATUS with the pre-arm-check bit, ATTITUDE, ATTITU
 LOCAL_POSITION_NED (about this vehicle's own home, as each PX4 instance has its own local origin),
 GLOBAL_POSITION_INT, HOME_POSITION, EXTENDED_SYS_STATE, VFR_HUD, ALTITUDE, GPS_RAW_INT, TIMESYNC,
 ATTITUDE_TARGET (the setpoint held), AUTOPILOT_VERSION on request, PING replies, COMMAND_ACK to every
-command addressed to it, the parameter protocol for the PX4-named parameters the stack uses, and
-optional MAVLink 2 signing. Garbage never raises: it is dropped and counted in :class:`EndpointStats`.
+command addressed to it (with PX4's "Arming denied: …" STATUSTEXT when an arm is refused), the
+parameter protocol for the PX4-named parameters the stack uses (the airframe's read from the
+vehicle's own parameter set), and optional MAVLink 2 signing. Garbage never raises: it is dropped
+and counted in :class:`EndpointStats`; so are send errors (nobody listening on a port).
 """
 
 from __future__ import annotations
 
 import errno
 import math
+import operator
 import socket
 import struct
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from types import MappingProxyType
-from typing import Any
+from typing import Any, Literal
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -35,7 +44,7 @@ from autopilot.modes import MAV_TYPE_VTOL_STANDARD, Mode, Px4Mode, Result, VtolS
 from autopilot.validation import is_finite_number
 from autopilot.wire import MavlinkPeer, clamp_i16, clamp_i32, deg_e7
 from sim.errors import SimError
-from sim.vehicle import FailsafeAction, VehicleParams, VehicleState
+from sim.vehicle import FailsafeAction, VehicleState
 from sim.world import World
 
 __all__ = [
@@ -50,14 +59,22 @@ __all__ = [
     "Stream",
     "StreamRates",
     "VehicleEndpoint",
+    "VehicleLinks",
 ]
 
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: force
-# present, enabled and healthy; the pre-arm-check bit tells clients the vehicle is armable
+# SYS_STATUS sensors: present, enabled and always healthy. The firmware flies the true state, so its
+# estimate (attitude: AHRS; position: GPS) is ready from the first step; PX4 reports AHRS healthy
+# once its estimator is, which here is always.
 _SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
             | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
             | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
-            | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+            | mavlink.MAV_SYS_STATUS_AHRS)
+# The pre-arm check: healthy only while an arm would be accepted (MAVSDK's is_armable reads the health
+# bit, as PX4 sets it); also present and enabled, which QGroundControl needs before it reads the health
+# bit (PX4 leaves those two clear and tells QGC through its events protocol, which we do not have)
+_PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+_STATUSTEXT_LEN = 50  # STATUSTEXT.text: char[50]
 _AUTO_MODE_FLAGS = (mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
                     | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED)
 MAX_DATAGRAMS_PER_POLL = 512  # bounds one poll's work under a flood
@@ -96,6 +113,17 @@ class StreamRates:
             if not is_finite_number(v) or not 0 <= v <= 1000:
                 raise EndpointConfigError(f"StreamRates.{f.name} must be a number in [0, 1000] Hz, got {v!r}")
 
+    @classmethod
+    def px4_gcs(cls) -> StreamRates:
+        """PX4 SITL's GCS link: MAVLink "normal" mode with the 50 Hz overrides of PX4's SITL start-up
+        script (``px4-rc.mavlink``: ``mavlink stream -r 50`` for positions, attitudes and the
+        attitude target), as measured on the PX4 SITL peer at real time (docs/mavlink.md); TIMESYNC
+        is not sent on that link."""
+        return cls(heartbeat=1.0, sys_status=1.0, attitude=50.0, attitude_quaternion=50.0,
+                   local_position_ned=50.0, global_position_int=50.0, home_position=0.5,
+                   extended_sys_state=1.0, vfr_hud=4.0, altitude=1.0, gps_raw_int=5.0, timesync=0.0,
+                   attitude_target=50.0)
+
     def scaled(self, factor: float) -> StreamRates:
         """Every rate times ``factor`` (capped at 1000 Hz); the heartbeat stays at least 1 Hz."""
         kw = {f.name: min(1000.0, getattr(self, f.name) * factor) for f in fields(self)}
@@ -105,32 +133,61 @@ class StreamRates:
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One PX4-named parameter: where it lives, its MAVLink type and its allowed range."""
+    """One PX4-named parameter: where its value lives, its MAVLink type and, if writable, its range.
+
+    ``group`` is the dotted path from the vehicle's :class:`~sim.vehicle.VehicleParams` to the
+    parameter set that holds it ("" for ``VehicleParams`` itself, ``"tecs.airspeed"`` for the
+    :class:`~autopilot.params.FwAirspeedParams` TECS flies with); the field is the PX4 name in lower
+    case (``autopilot.params``' naming rule). So the value served is read from the set the vehicle
+    flies with at that moment, never from a copy of the number. ``group=None``: not a parameter of
+    the vehicle's set (MAV_SYS_ID, the endpoint's system id). Only fields of ``VehicleParams`` itself
+    are writable (the airframe's sets are what the aircraft was measured with).
+    """
 
     name: str
-    attr: str | None  # VehicleParams field it reads and writes (None: read-only, e.g. FW_R_LIM, MAV_SYS_ID)
-    default: float
-    lo: float
-    hi: float
+    group: str | None
+    lo: float = -math.inf  # range of a writable parameter (PARAM_SET and start-up values)
+    hi: float = math.inf
     is_int: bool = False
-    writable: bool = True
+    writable: bool = False
+
+    @property
+    def path(self) -> str | None:
+        """The dotted attribute path from ``VehicleParams`` (None for ``group=None``)."""
+        if self.group is None:
+            return None
+        return f"{self.group}.{self.name.lower()}" if self.group else self.name.lower()
 
 
 def _param_table() -> tuple[ParamSpec, ...]:
     return (
-        ParamSpec("MIS_TAKEOFF_ALT", "mis_takeoff_alt", 80.0, 0.1, 1000.0),
-        ParamSpec("COM_OF_LOSS_T", "com_of_loss_t", 1.0, 0.05, 60.0),
-        ParamSpec("COM_OBL_RC_ACT", "com_obl_rc_act", 3, 3, 5, is_int=True),
-        ParamSpec("COM_DISARM_LAND", "com_disarm_land", 2.0, 0.1, 20.0),
-        ParamSpec("NAV_LOITER_RAD", "nav_loiter_rad", 80.0, 25.0, 1000.0),
-        ParamSpec("RTL_RETURN_ALT", "rtl_return_alt", 60.0, 0.5, 1000.0),
-        ParamSpec("MPC_LAND_SPEED", "mpc_land_speed", 0.7, 0.2, 3.0),
-        ParamSpec("FW_AIRSPD_TRIM", None, 15.0, 0, 100, writable=False),
-        ParamSpec("FW_AIRSPD_MIN", None, 12.5, 0, 100, writable=False),
-        ParamSpec("FW_AIRSPD_MAX", None, 22.0, 0, 100, writable=False),
-        ParamSpec("FW_R_LIM", None, 40.0, 0, 90, writable=False),
-        ParamSpec("VT_ARSP_TRANS", None, 12.5, 0, 100, writable=False),
-        ParamSpec("MAV_SYS_ID", None, 1, 1, 255, is_int=True, writable=False),
+        # the firmware's own: writable, within PX4's ranges
+        ParamSpec("MIS_TAKEOFF_ALT", "", 0.1, 1000.0, writable=True),
+        ParamSpec("COM_OF_LOSS_T", "", 0.05, 60.0, writable=True),
+        ParamSpec("COM_OBL_RC_ACT", "", 3, 5, is_int=True, writable=True),
+        ParamSpec("COM_DISARM_LAND", "", 0.1, 20.0, writable=True),
+        ParamSpec("NAV_LOITER_RAD", "", 25.0, 1000.0, writable=True),
+        ParamSpec("RTL_RETURN_ALT", "", 0.5, 1000.0, writable=True),
+        ParamSpec("MPC_LAND_SPEED", "", 0.2, 3.0, writable=True),
+        # the airframe's (autopilot.AirframeParams through VehicleParams): read-only
+        ParamSpec("FW_AIRSPD_TRIM", "tecs.airspeed"),
+        ParamSpec("FW_AIRSPD_MIN", "tecs.airspeed"),
+        ParamSpec("FW_AIRSPD_MAX", "tecs.airspeed"),
+        ParamSpec("FW_AIRSPD_STALL", "tecs.airspeed"),
+        ParamSpec("FW_THR_TRIM", "tecs"),
+        ParamSpec("FW_THR_MIN", "tecs"),
+        ParamSpec("FW_THR_MAX", "tecs"),
+        ParamSpec("FW_R_LIM", "lateral"),
+        ParamSpec("FW_PN_R_SLEW_MAX", "lateral"),
+        ParamSpec("FW_P_LIM_MIN", "tecs"),
+        ParamSpec("FW_P_LIM_MAX", "tecs"),
+        ParamSpec("FW_T_CLMB_MAX", "tecs"),
+        ParamSpec("FW_T_SINK_MIN", "tecs"),
+        ParamSpec("FW_T_SINK_MAX", "tecs"),
+        ParamSpec("FW_T_CLMB_R_SP", "tecs"),
+        ParamSpec("FW_T_SINK_R_SP", "tecs"),
+        ParamSpec("VT_ARSP_TRANS", "vtol"),
+        ParamSpec("MAV_SYS_ID", None, is_int=True),
     )
 
 
@@ -163,9 +220,17 @@ class EndpointStats:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
+LinkKind = Literal["api", "gcs"]
+_LINKS: tuple[LinkKind, ...] = ("api", "gcs")
+
+
 @dataclass(frozen=True)
 class EndpointConfig:
-    """Where an endpoint listens and sends, what it streams, and its signing key (32 bytes or None)."""
+    """Where an endpoint listens and sends, what it streams, and its signing key (32 bytes or None).
+
+    ``link`` names the link ("api": PX4's offboard/API link, "gcs": its GCS link) in messages and
+    counters only: both kinds answer alike, their ports and rates are what tell them apart.
+    """
 
     system_id: int = 1
     component_id: int = 1
@@ -179,8 +244,12 @@ class EndpointConfig:
     # PX4-named parameters set at start-up (as PX4's startup scripts run ``param set``), e.g.
     # {"COM_OF_LOSS_T": 4.0}; each must be a writable parameter of the table, within its range
     params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}), hash=False)
+    link: LinkKind = "api"
 
     def __post_init__(self) -> None:
+        if self.link not in _LINKS:
+            raise EndpointConfigError(f"EndpointConfig.link must be one of {', '.join(_LINKS)}, "
+                                      f"got {self.link!r}")
         for n in ("system_id", "component_id"):
             v = getattr(self, n)
             if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 255:
@@ -215,6 +284,14 @@ class EndpointConfig:
         """PX4 SITL instance ``i``: system id i + 1, from local_base + i to port + i."""
         return cls(system_id=i + 1, local_port=local_base + i, remote_port=port + i, **kw)
 
+    @classmethod
+    def px4_gcs(cls, i: int, *, port: int = 14550, local_base: int = 18570, **kw: Any) -> EndpointConfig:
+        """PX4 SITL instance ``i``'s GCS link: system id i + 1, from local_base + i to ``port`` (the same
+        for every instance: QGroundControl's 14550), at PX4's GCS-link rates, MAVLink 2 link id 1."""
+        kw.setdefault("rates", StreamRates.px4_gcs())
+        kw.setdefault("link_id", 1)
+        return cls(system_id=i + 1, local_port=local_base + i, remote_port=port, link="gcs", **kw)
+
 
 def _finite(*xs: float) -> bool:
     return all(is_finite_number(x) for x in xs)
@@ -239,17 +316,58 @@ def _from_float_bits(value: float, is_int: bool) -> float:
     return float(value)
 
 
+class VehicleLinks:
+    """What every MAVLink link of one vehicle shares: what PX4 keeps per vehicle rather than per
+    MAVLink instance, and the links themselves.
+
+    A NAV_VTOL_TAKEOFF received on one link shows as AUTO.VTOL_TAKEOFF on all; an attitude setpoint
+    from either is the one ATTITUDE_TARGET echoes; home (re-set at arming) is the same on both; a
+    STATUSTEXT goes out on every link, as PX4's ``mavlink_log`` reaches every MAVLink instance.
+    Built by the first endpoint of a vehicle (or passed to each by :class:`~sim.server.SimServer`).
+    """
+
+    def __init__(self, index: int) -> None:
+        self.index = index
+        self.endpoints: list[VehicleEndpoint] = []
+        self.vtol_takeoff = False  # NAV_VTOL_TAKEOFF: transition once the climb is done
+        self.last_att: tuple[tuple[float, float, float, float], float, int] | None = None  # q, thrust, mask
+        self.home_alt_msl: float | None = None  # cached; None after an arm (PX4 sets home at arming)
+        self._text_id = 0  # the last STATUSTEXT id given to a text sent in chunks
+
+    def statustext(self, severity: int, text: str) -> None:
+        """Send ``text`` on every open link: one STATUSTEXT (id 0) if it fits the 50 characters,
+        else in 50-character chunks sharing a non-zero id (MAVLink 2, as PX4 sends long texts); a
+        last chunk that fills the field is followed by an empty one, since a NUL ends the text."""
+        data = text.encode("ascii", "replace")
+        if len(data) <= _STATUSTEXT_LEN:
+            chunks, text_id = [data], 0
+        else:
+            chunks = [data[k:k + _STATUSTEXT_LEN] for k in range(0, len(data), _STATUSTEXT_LEN)]
+            if len(chunks[-1]) == _STATUSTEXT_LEN:
+                chunks.append(b"")
+            self._text_id = text_id = self._text_id % 65535 + 1
+        for ep in self.endpoints:
+            for seq, chunk in enumerate(chunks):
+                ep._send(ep._mav.statustext_encode(severity, chunk, text_id, seq))
+
+
 class VehicleEndpoint:
-    """Vehicle ``index`` of ``world`` behind one UDP socket (see the module docstring)."""
+    """Vehicle ``index`` of ``world`` behind one UDP socket (see the module docstring).
+
+    ``links`` is the :class:`VehicleLinks` this vehicle's other endpoints share (None: a new one, for
+    a vehicle with this one link only).
+    """
 
     def __init__(self, world: World, index: int, config: EndpointConfig | None = None, *,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, links: VehicleLinks | None = None) -> None:
         if not isinstance(world, World):
             raise TypeError(f"world must be a sim.world.World, got {type(world).__name__}")
         world.vehicle(index)  # raises UnknownVehicleError for a bad index
         self.config = cfg = config if config is not None else EndpointConfig.px4_instance(index)
         if not isinstance(cfg, EndpointConfig):
             raise TypeError(f"config must be EndpointConfig, got {type(cfg).__name__}")
+        if links is not None and (not isinstance(links, VehicleLinks) or links.index != index):
+            raise EndpointConfigError(f"links must be the VehicleLinks of vehicle {index}, got {links!r}")
         self._world, self._i = world, index
         self._clock = clock
         self.stats = EndpointStats()
@@ -263,8 +381,8 @@ class VehicleEndpoint:
         except OSError as exc:
             self._sock.close()
             why = exc.strerror or str(exc)
-            raise OSError(exc.errno, f"vehicle {index} (system id {cfg.system_id}) cannot bind UDP "
-                                     f"{cfg.bind_host}:{cfg.local_port}: {why}") from exc
+            raise OSError(exc.errno, f"vehicle {index} (system id {cfg.system_id}) {cfg.link.upper()} link "
+                                     f"cannot bind UDP {cfg.bind_host}:{cfg.local_port}: {why}") from exc
         self._remote: tuple[str, int] = (cfg.remote_host, cfg.remote_port)
         self._peer: tuple[int, int] = (0, 0)  # (sysid, compid) of whoever last talked to us
         self._intervals = {st.name: _interval(cfg.rates, st.rate) for st in STREAMS.values()
@@ -274,16 +392,16 @@ class VehicleEndpoint:
         self._oneshots: list[str] = []
         self._params = {p.name: p for p in _param_table()}
         self._param_names = tuple(self._params)
-        self._own_params = {"MIS_TAKEOFF_ALT": self._vehicle_params().mis_takeoff_alt}
+        self._param_get = {p.name: operator.attrgetter(p.path) for p in self._params.values()
+                           if p.path is not None}
+        self._vehicle = world.vehicle(index)
         for name, value in cfg.params.items():
             self._apply_param(self._params[name], float(value))
-        self._vtol_takeoff = False  # NAV_VTOL_TAKEOFF: transition once the climb is done
-        self._last_att: tuple[tuple[float, float, float, float], float, int] | None = None
-        self._home_alt_msl: float | None = None
         self._hb_state: tuple[Mode, bool] | None = None
-        self._vehicle = world.vehicle(index)
         self._batch: list[bytes] | None = None  # set while a tick collects its frames
         self._closed = False
+        self._links = links if links is not None else VehicleLinks(index)
+        self._links.endpoints.append(self)
 
     # ----------------------------------------------------------------- plumbing
     @property
@@ -300,6 +418,15 @@ class VehicleEndpoint:
         return self._sock.getsockname()
 
     @property
+    def links(self) -> VehicleLinks:
+        """What this vehicle's endpoints share (see :class:`VehicleLinks`)."""
+        return self._links
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    @property
     def remote(self) -> tuple[str, int]:
         """Where telemetry goes: the configured address until someone talks to us, then the last sender."""
         return self._remote
@@ -311,6 +438,7 @@ class VehicleEndpoint:
         if not self._closed:
             self._closed = True
             self._sock.close()
+            self._links.endpoints.remove(self)  # no more STATUSTEXT through it
 
     def __enter__(self) -> VehicleEndpoint:
         return self
@@ -319,11 +447,9 @@ class VehicleEndpoint:
         self.close()
 
     def __repr__(self) -> str:
-        return (f"VehicleEndpoint(index={self._i}, sysid={self.system_id}, address={self.address}, "
+        where = "closed" if self._closed else f"address={self.address}"
+        return (f"VehicleEndpoint(index={self._i}, sysid={self.system_id}, link={self.config.link}, {where}, "
                 f"remote={self._remote})")
-
-    def _vehicle_params(self) -> VehicleParams:
-        return self._world.vehicle(self._i).params
 
     def _now_s(self) -> float:
         return self._world.time_s
@@ -462,21 +588,26 @@ class VehicleEndpoint:
 
     def _cmd_arm(self, p: tuple[float, ...]) -> Result:
         w, i = self._world, self._i
-        if not _finite(p[0]):
+        if not _finite(p[0]) or p[0] not in (0.0, 1.0):
+            # PX4's text (its ACK is UNSUPPORTED; ours stays DENIED, as documented)
+            self._links.statustext(mavlink.MAV_SEVERITY_CRITICAL, f"Unsupported ARM_DISARM param: {p[0]:.3f}")
             return Result.DENIED
         if p[0] == 1.0:
-            res = w.arm(i).result
-            if res is Result.ACCEPTED:
-                self._home_alt_msl = None  # home is set again at arming (PX4)
-            return res
-        if p[0] == 0.0:
-            return w.disarm(i, force=_finite(p[1]) and int(p[1]) == FORCE_MAGIC).result
-        return Result.DENIED
+            ack = w.arm(i)
+            if ack.result is Result.ACCEPTED:
+                self._links.home_alt_msl = None  # home is set again at arming (PX4)
+            else:  # PX4 says why at once, before its ACK, as a critical STATUSTEXT on every link
+                self._links.statustext(mavlink.MAV_SEVERITY_CRITICAL, f"Arming denied: {ack.reason}")
+            return ack.result
+        ack = w.disarm(i, force=_finite(p[1]) and int(p[1]) == FORCE_MAGIC)
+        if ack.result is not Result.ACCEPTED:
+            self._links.statustext(mavlink.MAV_SEVERITY_CRITICAL, f"Disarming denied: {ack.reason}")
+        return ack.result
 
     def _takeoff_rel_alt(self, amsl: float) -> float | None:
         """Takeoff altitude above home: param7 is AMSL (PX4); NaN means MIS_TAKEOFF_ALT."""
         if isinstance(amsl, float) and math.isnan(amsl):
-            return self._own_params["MIS_TAKEOFF_ALT"]
+            return self._vehicle.params.mis_takeoff_alt
         if not _finite(amsl):
             return None
         return float(amsl) - self._home_alt()
@@ -487,7 +618,7 @@ class VehicleEndpoint:
             return Result.DENIED
         res = self._world.takeoff(self._i, rel).result
         if res is Result.ACCEPTED:
-            self._vtol_takeoff = vtol
+            self._links.vtol_takeoff = vtol
         return res
 
     def _cmd_vtol_takeoff(self, p: tuple[float, ...]) -> Result:
@@ -579,7 +710,8 @@ class VehicleEndpoint:
         q = (qw, qx, qy, qz)
         thrust = float(m.thrust)
         if m.type_mask & mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
-            thrust = self._last_att[1] if self._last_att is not None else 0.0
+            last = self._links.last_att
+            thrust = last[1] if last is not None else 0.0
         if not _finite(*q, thrust):
             st.bad_setpoints += 1
             return
@@ -589,7 +721,7 @@ class VehicleEndpoint:
             st.bad_setpoints += 1  # refused by the vehicle (non-unit quaternion, thrust out of [0, 1])
             return
         st.setpoints += 1
-        self._last_att = (q, thrust, int(m.type_mask))
+        self._links.last_att = (q, thrust, int(m.type_mask))
 
     def _on_set_position_target(self, m: mavlink.MAVLink_set_position_target_local_ned_message) -> None:
         st = self.stats
@@ -618,20 +750,13 @@ class VehicleEndpoint:
 
     # ----------------------------------------------------------------- parameters
     def _param_value(self, name: str) -> float:
-        spec = self._params[name]
-        if name == "MIS_TAKEOFF_ALT":
-            return self._own_params[name]
-        if name == "MAV_SYS_ID":
+        get = self._param_get.get(name)
+        if get is None:  # MAV_SYS_ID: the endpoint's, not the vehicle's parameter set
             return float(self.config.system_id)
-        vp = self._vehicle_params()
-        if spec.attr == "com_obl_rc_act":
-            return float(_OBL_TO_PX4[vp.com_obl_rc_act.name])
-        if spec.attr is not None:
-            return float(getattr(vp, spec.attr))
-        a = vp.tecs.airspeed
-        return {"FW_AIRSPD_TRIM": a.fw_airspd_trim, "FW_AIRSPD_MIN": a.fw_airspd_min,
-                "FW_AIRSPD_MAX": a.fw_airspd_max, "FW_R_LIM": vp.lateral.fw_r_lim,
-                "VT_ARSP_TRANS": vp.vtol.vt_arsp_trans}[name]
+        value = get(self._vehicle.params)  # the set the vehicle flies with now
+        if isinstance(value, FailsafeAction):
+            return float(_OBL_TO_PX4[value.name])
+        return float(value)
 
     def _send_param(self, name: str) -> None:
         spec = self._params[name]
@@ -669,18 +794,18 @@ class VehicleEndpoint:
         self._send_param(name)  # the (possibly unchanged) value: PX4 answers a refused set this way
 
     def _apply_param(self, spec: ParamSpec, value: float) -> None:
-        if spec.name == "MIS_TAKEOFF_ALT":
-            self._own_params[spec.name] = value
-        if spec.attr is None:
+        """Write a writable parameter (a field of ``VehicleParams`` itself) into the vehicle's set."""
+        if not spec.writable or spec.group != "":
             return
-        v = self._world.vehicle(self._i)
-        if spec.attr == "com_obl_rc_act":
-            names = {3: "RTL", 4: "LAND", 5: "HOLD"}
+        v = self._vehicle
+        attr = spec.name.lower()
+        if attr == "com_obl_rc_act":
+            names = {px4: name for name, px4 in _OBL_TO_PX4.items()}
             if int(value) not in names:
                 return
             v.params = replace(v.params, com_obl_rc_act=FailsafeAction[names[int(value)]])
         else:
-            changes: dict[str, Any] = {spec.attr: float(value)}  # spec.attr names a float field
+            changes: dict[str, Any] = {attr: float(value)}  # the writable fields are floats
             v.params = replace(v.params, **changes)
 
     # ----------------------------------------------------------------- misc messages
@@ -703,7 +828,7 @@ class VehicleEndpoint:
     def tick(self) -> int:
         """Send the streams due at the world's current time; returns how many messages went out."""
         now = self._now_s()
-        if self._vtol_takeoff:
+        if self._links.vtol_takeoff:
             self._update_vtol_takeoff()
         v = self._vehicle
         if (v.mode, v.armed) != self._hb_state:
@@ -741,21 +866,22 @@ class VehicleEndpoint:
         return sent
 
     def _update_vtol_takeoff(self) -> None:
-        if not self._vtol_takeoff:
+        links = self._links
+        if not links.vtol_takeoff:
             return
-        v = self._world.vehicle(self._i)
+        v = self._vehicle
         if v.mode is Mode.HOLD and v.vtol_state is VtolState.MC:
-            self._vtol_takeoff = False
+            links.vtol_takeoff = False
             self._world.transition(self._i, True)  # PX4's VTOL takeoff: climb, then transition
         elif v.mode not in (Mode.TAKEOFF, Mode.HOLD):
-            self._vtol_takeoff = False
+            links.vtol_takeoff = False
 
     def _home_alt(self) -> float:
-        if self._home_alt_msl is None:
-            v = self._world.vehicle(self._i)
-            h = v.home_ned
-            self._home_alt_msl = self._world.ltp.to_geodetic(h[0], h[1], h[2])[2]
-        return self._home_alt_msl
+        links = self._links
+        if links.home_alt_msl is None:
+            h = self._vehicle.home_ned
+            links.home_alt_msl = self._world.ltp.to_geodetic(h[0], h[1], h[2])[2]
+        return links.home_alt_msl
 
     def _send_stream(self, name: str, s: VehicleState) -> None:
         msg = STREAMS[name].build(self, s)
@@ -783,7 +909,7 @@ def _us(s: VehicleState) -> int:
 
 
 def _heartbeat(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
-    px4 = px4_mode_of(s.mode, vtol_takeoff=ep._vtol_takeoff)
+    px4 = px4_mode_of(s.mode, vtol_takeoff=ep._links.vtol_takeoff)
     # PX4 sets AUTO | STABILIZE | GUIDED in every AUTO mode and in OFFBOARD (its auto_mode_flags)
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | _AUTO_MODE_FLAGS
     if s.armed:
@@ -794,7 +920,9 @@ def _heartbeat(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
 
 
 def _sys_status(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
-    return ep._mav.sys_status_encode(_SENSORS, _SENSORS, _SENSORS, 100, 16000, -1, -1, 0, 0, 0, 0, 0, 0)
+    health = _SENSORS if ep._vehicle.arm_refusal() else _SENSORS | _PREARM  # as an arm would be judged now
+    return ep._mav.sys_status_encode(_SENSORS | _PREARM, _SENSORS | _PREARM, health, 100, 16000, -1, -1, 0, 0,
+                                     0, 0, 0, 0)
 
 
 def _attitude(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
@@ -863,9 +991,10 @@ def _timesync(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
 
 
 def _attitude_target(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message | None:
-    if ep._last_att is None:
+    last = ep._links.last_att
+    if last is None:
         return None  # no attitude setpoint received yet
-    qq, thrust, mask = ep._last_att
+    qq, thrust, mask = last
     return ep._mav.attitude_target_encode(_ms(s), mask, qq, 0.0, 0.0, 0.0, thrust)
 
 

@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.wire import MavlinkPeer
 from sim.ports import free_port_block
 
-__all__ = ["Gcs", "dngvf_sim", "free_port_block"]
+__all__ = ["Gcs", "GcsListener", "dngvf_sim", "free_port_block", "statustexts"]
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,13 +54,65 @@ class Gcs:
         self.sock.close()
 
 
+class GcsListener(Gcs):
+    """A ground station on one port that many vehicles send to (as QGroundControl on 14550 hears
+    every PX4 SITL instance): a plain UDP socket parsed with pymavlink, recording, per system id,
+    the addresses its datagrams came from (``sources``)."""
+
+    def __init__(self, port: int, key: bytes | None = None) -> None:
+        super().__init__(port, key)
+        self.sources: dict[int, set[tuple[str, int]]] = {}
+
+    def read(self) -> list[mavlink.MAVLink_message]:
+        out = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except BlockingIOError:
+                break
+            self.addr = addr
+            msgs = self.wire.parse(data)
+            assert msgs is not None, "a vehicle sent a datagram the parser fails on"
+            for m in msgs:
+                if not isinstance(m, mavlink.MAVLink_bad_data):
+                    out.append(m)
+                    self.sources.setdefault(m.get_srcSystem(), set()).add(addr)
+        self.msgs.extend(out)
+        return out
+
+    def of(self, sysid: int, kind: str) -> list[mavlink.MAVLink_message]:
+        """The messages of type ``kind`` received from ``sysid``, oldest first."""
+        return [m for m in self.msgs if m.get_srcSystem() == sysid and m.get_type() == kind]
+
+
+def statustexts(msgs: list[mavlink.MAVLink_message]) -> list[tuple[int, str]]:
+    """(severity, text) of every STATUSTEXT in ``msgs``, chunks (MAVLink 2 id/chunk_seq) joined."""
+    out: list[tuple[int, str]] = []
+    pending: dict[tuple[int, int], list[str]] = {}
+    for m in msgs:
+        if m.get_type() != "STATUSTEXT":
+            continue
+        text = m.text.rstrip("\x00") if isinstance(m.text, str) else m.text.decode().rstrip("\x00")
+        if m.id == 0:
+            out.append((m.severity, text))
+            continue
+        key = (m.get_srcSystem(), m.id)
+        pending.setdefault(key, []).append(text)
+        if len(text) < 50:  # a chunk that does not fill the field is the last
+            out.append((m.severity, "".join(pending.pop(key))))
+    return out
+
+
 @contextmanager
 def dngvf_sim(vehicles: int, base: int, speed: float, duration_s: float = 400.0,
-              params: dict[str, float] | None = None) -> Iterator[subprocess.Popen[str]]:
+              params: dict[str, float] | None = None, gcs: tuple[int, int] | None = None,
+              ) -> Iterator[subprocess.Popen[str]]:
     """``dngvf sim`` in a subprocess, vehicle i on ``base + i`` (sending from ``base + vehicles + i``),
     with ``params`` set at start-up (``--param``), yielded once it says it is ready; terminated
-    (killed if it does not stop) on exit."""
+    (killed if it does not stop) on exit. ``gcs=(port, local_port)`` gives its GCS link those (free)
+    ports; by default it has none (``--no-gcs``), so a test never sends to the real 14550."""
     flags = [f"--param={k}={v}" for k, v in (params or {}).items()]
+    flags += ["--no-gcs"] if gcs is None else ["--gcs-port", str(gcs[0]), "--gcs-local-port", str(gcs[1])]
     srv = subprocess.Popen([sys.executable, "-m", "missions.cli", "sim", "--vehicles", str(vehicles),
                             "--port", str(base), "--local-port", str(base + vehicles), "--speed", str(speed),
                             "--duration", str(duration_s), *flags],

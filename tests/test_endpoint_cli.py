@@ -74,7 +74,7 @@ def test_a_port_already_bound_gives_one_clear_error_line() -> None:
     base = free_port_block(2)
     holder = Gcs(base + 1)  # holds vehicle 0's local port
     try:
-        r = sim("--port", str(base), "--local-port", str(base + 1), "--duration", "0.01")
+        r = sim("--port", str(base), "--local-port", str(base + 1), "--duration", "0.01", "--no-gcs")
     finally:
         holder.close()
     lines = r.stderr.strip().splitlines()
@@ -85,7 +85,8 @@ def test_two_vehicles_on_their_ports_with_their_system_ids() -> None:
     base = free_port_block(4)
     gcs = [Gcs(base), Gcs(base + 1)]
     cmd = [sys.executable, "-m", "missions.cli", "sim", "--vehicles", "2", "--port", str(base),
-           "--local-port", str(base + 2), "--speed", "4", "--seed", "7", "--wind", "3,0,0", "--duration", "6"]
+           "--local-port", str(base + 2), "--speed", "4", "--seed", "7", "--wind", "3,0,0", "--duration", "6",
+           "--no-gcs"]  # the API link only (tests/test_endpoint_gcs.py has the GCS link)
     proc = subprocess.Popen(cmd, cwd=ROOT, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 30.0

@@ -31,7 +31,8 @@ def _until(pred, timeout: float) -> bool:  # type: ignore[no-untyped-def]
 @pytest.mark.slow
 def test_mavsdk_connect_arm_takeoff_transition_offboard() -> None:
     base = free_port_block(2)
-    srv = SimServer(ServerConfig(world=WorldConfig(n_vehicles=1), port=base, local_port=base + 1, speed=5.0))
+    srv = SimServer(ServerConfig(world=WorldConfig(n_vehicles=1), port=base, local_port=base + 1, speed=5.0,
+                                 gcs=False))  # API link only: nothing to the real 14550
     stop = threading.Event()
     th = threading.Thread(target=srv.run, kwargs={"stop": stop.is_set, "max_wall_s": 60.0}, daemon=True)
     th.start()

@@ -90,7 +90,7 @@ class Served:
                                   **link_kw)
         try:
             self.srv = SimServer(ServerConfig(world=WorldConfig(placements=placements), port=base,
-                                              local_port=base + n, speed=speed))
+                                              local_port=base + n, speed=speed, gcs=False))  # API link only
         except BaseException:
             self.link.close()
             raise
@@ -130,7 +130,7 @@ class Served:
     def wait_heard(self, timeout_s: float = 5.0) -> None:
         end = time.monotonic() + timeout_s
         while not all(self.link.heard(i) for i in range(self.link.n)) and time.monotonic() < end:
-            self.link.advance(0.05 * self.link._scale)
+            self.link.advance(0.05 * self.link.clock.rate)
         assert all(self.link.heard(i) for i in range(self.link.n))
 
     def close(self) -> None:
@@ -196,11 +196,13 @@ def test_stale_when_the_server_stops(clock: FakeClock, served: Any) -> None:
     s.step(1.1)  # every stream heard (HEARTBEAT is 1 Hz), at link time 0
     heard = [link.telemetry(i).time_s for i in range(2)]  # type: ignore[union-attr]
     assert link.fresh() == (0, 1) and not link.is_stale(1)
-    # the server stops: nothing more comes in
-    link.advance(0.29)
-    assert link.fresh() == (0, 1)  # not yet: 0.29 s < stale_after_s = 0.3 since the last position
-    link.advance(0.02)
-    assert link.fresh() == () and link.is_stale(0) and link.is_stale(1)  # 0.31 s > 0.3 s
+    # the server stops: nothing more comes in. Staleness counts from each position's own stamp (the
+    # vehicle's time of the information), on the link clock that the last stamps set
+    last = min(heard)
+    link.advance(last + 0.29 - link.time_s)
+    assert link.fresh() == (0, 1)  # not yet: 0.29 s < stale_after_s = 0.3 since the older position
+    link.advance(0.02 + max(heard) - last)
+    assert link.fresh() == () and link.is_stale(0) and link.is_stale(1)  # both > 0.3 s
     # the last telemetry is kept, only marked stale
     assert [link.telemetry(i).time_s for i in range(2)] == heard  # type: ignore[union-attr]
 
@@ -213,7 +215,9 @@ def test_one_vehicle_stale_the_other_fresh(clock: FakeClock, served: Any) -> Non
     for _ in range(30):  # 0.6 s of world and link time: only vehicle 0's endpoint keeps serving
         s.step(0.02, only=(0,))
         s.link.advance(0.02)
-    assert s.link.time_s - t0 == pytest.approx(0.6, abs=1e-9)
+    # the link's clock is the vehicles' (0.6 s of stamps), run on at their rate while the link waits,
+    # so it is ahead of the last stamp by at most the last wait
+    assert 0.6 - 1e-9 <= s.link.time_s - t0 <= 0.62 + 1e-9
     assert s.link.fresh() == (0,) and s.link.is_stale(1)
 
 
@@ -627,7 +631,7 @@ def test_signed_server_answers_only_a_link_with_its_key(link_key: bytes | None, 
     link = MavlinkLink(1, ports=(base,), command_timeout_s=0.25, command_retries=3, signing_key=link_key)
     try:
         srv = SimServer(ServerConfig(world=WorldConfig(n_vehicles=1), port=base, local_port=base + 1,
-                                     signing_key=key))
+                                     signing_key=key, gcs=False))  # API link only
     except BaseException:
         link.close()
         raise

@@ -280,7 +280,7 @@ def test_endpoint_ports_are_port_plus_i_for_any_team_size(tmp_path: Path) -> Non
     link = make_link(m, f"udp://127.0.0.1:{base}")
     try:
         assert isinstance(link, MavlinkLink) and link.ports == tuple(range(base, base + 12))
-        cfg = ServerConfig(world=WorldConfig(n_vehicles=12), port=base, local_port=base + 12)
+        cfg = ServerConfig(world=WorldConfig(n_vehicles=12), port=base, local_port=base + 12, gcs=False)
         with SimServer(cfg) as srv:
             for k in range(500):  # 2 s simulated, every endpoint served at every step
                 srv.world.step()

@@ -1,7 +1,14 @@
 """``dngvf paper``: the paper's flight experiment (Sec. IV.B) on embedded defaults — the 8-VTOL mission
 flown under GVF and under DNGVF (in parallel when the machine has two cores), then the comparison
 table and figures. Exit status 0 when both flights completed, 3 otherwise, 130 on Ctrl-C, 143 on SIGTERM
-(the flights stop as on Ctrl-C: logs kept, summaries ``interrupted``; no comparison)."""
+(the flights stop as on Ctrl-C: logs kept, summaries ``interrupted``; no comparison).
+
+With ``--endpoint udp://HOST:PORT`` the two fields fly over MAVLink (PX4 SITL, ``dngvf sim``, real PX4),
+one after the other on the same vehicles. Each flight starts only once every vehicle there is heard
+disarmed and on the ground (:func:`wait_for_reset`, up to ``--reset-timeout``): after the first flight
+the vehicles hold in the air, and the second must start as the first did, so PX4 SITL is restarted
+between the two (``start.sh N`` again; ``bench/bench_px4_paper.py`` does it), or real vehicles are
+landed and disarmed (they then start from where they landed). ``docs/px4.md``."""
 
 from __future__ import annotations
 
@@ -9,12 +16,15 @@ import argparse
 import multiprocessing
 import os
 import signal
+import socket
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from autopilot.modes import LandedState
+from autopilot.validation import is_positive_number
 from missions.cli.compare import compare
 from missions.cli.run import (
     DEFAULT_MISSION,
@@ -27,10 +37,16 @@ from missions.cli.run import (
 from missions.config.flight import FlightMission
 from missions.config.kinds import FieldKind
 from missions.errors import CommandLineError
+from missions.link.base import Link
 from missions.logs import prepare_run_dir
-from missions.runner import Terminated, fly, sigterm_interrupts
+from missions.runner import Terminated, endpoint_ports, fly, make_link, parse_endpoint, sigterm_interrupts
 
 FIELDS = (FieldKind.GVF, FieldKind.DNGVF)
+RESET_TIMEOUT_S = 600.0  # --reset-timeout: wall seconds for a PX4 SITL restart (or a landing) to be done
+
+
+class VehiclesNotReset(RuntimeError):
+    """The vehicles at the endpoint were not all heard disarmed on the ground in time."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,7 +62,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, metavar="DIR",
                    help="output directory (default dngvf-paper-<date>-<time>; refused if not empty)")
     add_flight_options(p)
-    p.add_argument("--jobs", type=int, metavar="N", help="parallel flights (default: min(2, CPUs))")
+    p.add_argument("--jobs", type=int, metavar="N",
+                   help="parallel flights (default: min(2, CPUs); 1 with --endpoint)")
+    p.add_argument("--endpoint", metavar="URL",
+                   help="fly over MAVLink, udp://HOST:PORT with vehicle i on PORT + i (PX4 SITL, dngvf sim): "
+                   "the fields fly one after the other on the same vehicles, each flight once they are "
+                   "all disarmed on the ground (restart PX4 SITL between them)")
+    p.add_argument("--time-scale", type=float, default=1.0, metavar="X",
+                   help="with --endpoint: the simulator's speed factor (dngvf sim --speed); 1 for PX4")
+    p.add_argument("--connect-timeout", type=float, metavar="S",
+                   help="with --endpoint: seconds (link time) to wait for every vehicle's first HEARTBEAT "
+                   "and position in a flight (default 30)")
+    p.add_argument("--reset-timeout", type=float, default=RESET_TIMEOUT_S, metavar="S",
+                   help="with --endpoint: wall seconds to wait before each flight for every vehicle to be "
+                   f"heard disarmed on the ground (default {RESET_TIMEOUT_S:g})")
     p.set_defaults(func=run_paper)
 
 
@@ -57,6 +86,90 @@ def _fly(mission: FlightMission, out: Path, quiet: bool = False,
         return fly(mission, out, progress=progress).summary
     finally:
         progress.close()
+
+
+def _ready(link: Link, i: int) -> bool:
+    """Vehicle ``i`` heard lately (HEARTBEAT and position), disarmed, on the ground."""
+    t = link.telemetry(i)
+    return (link.heard(i) and not link.is_stale(i) and t is not None and not t.armed
+            and t.landed_state is LandedState.ON_GROUND)
+
+
+def wait_for_reset(mission: FlightMission, endpoint: str, *, time_scale: float = 1.0,
+                   timeout_s: float = RESET_TIMEOUT_S, poll_s: float = 0.5, quiet: bool = False) -> float:
+    """Wait until every one of ``mission``'s vehicles at ``endpoint`` is heard disarmed and on the
+    ground (a fresh PX4 SITL, or a vehicle landed and disarmed), for at most ``timeout_s`` wall seconds;
+    the wall seconds waited. Says once on stderr what it waits for when that is not so at once.
+    Raises :class:`VehiclesNotReset` naming the vehicles that were not (ports released either way)."""
+    link = make_link(mission, endpoint, time_scale=time_scale)
+    try:
+        t0 = time.monotonic()
+        told = False
+        while True:
+            waiting = [i for i in range(link.n) if not _ready(link, i)]
+            waited = time.monotonic() - t0
+            if not waiting:
+                return waited
+            if waited >= timeout_s:
+                raise VehiclesNotReset(
+                    f"vehicles {waiting} on {link.describe()} were not heard disarmed on the ground within "
+                    f"{timeout_s:g} s: each flight must start as the first did (PX4 SITL: restart it, "
+                    f"start.sh {link.n}; real vehicles: land and disarm them)")
+            if not told and waited >= 2.0 and not quiet:
+                print(f"waiting for vehicles {waiting} on {link.describe()} to be disarmed on the ground "
+                      f"(up to {timeout_s:g} s; PX4 SITL: restart it, start.sh {link.n})", file=sys.stderr)
+                told = True
+            link.advance(poll_s * time_scale)  # link time: poll_s of wall time
+    finally:
+        link.close()
+
+
+def fly_over_endpoint(mission: FlightMission, out: Path, endpoint: str, *, time_scale: float = 1.0,
+                      connect_timeout_s: float | None = None, reset_timeout_s: float = RESET_TIMEOUT_S,
+                      quiet: bool = False) -> dict[str, Any]:
+    """One field's flight into ``out`` against ``endpoint``, once its vehicles are reset
+    (:func:`wait_for_reset`); its summary."""
+    wait_for_reset(mission, endpoint, time_scale=time_scale, timeout_s=reset_timeout_s, quiet=quiet)
+    progress = FlightBar(mission.field.value, quiet=quiet)
+    try:
+        return fly(mission, out, endpoint=endpoint, time_scale=time_scale, progress=progress,
+                   connect_timeout_s=connect_timeout_s).summary
+    finally:
+        progress.close()
+
+
+def compare_fields(out: Path, dirs: list[Path]) -> None:
+    """The comparison of the flights in ``dirs``: the table on stdout, ``out/plots`` and
+    ``out/comparison.json``."""
+    compare(dirs, plots=out / "plots", json_path=out / "comparison.json")
+
+
+def check_endpoint(args: argparse.Namespace, mission: FlightMission) -> None:
+    """``--endpoint`` and its companions, refused (one ``CommandLineError``) before anything flies."""
+    if args.endpoint is None:
+        for flag, value, default in (("--time-scale", args.time_scale, 1.0),
+                                     ("--connect-timeout", args.connect_timeout, None),
+                                     ("--reset-timeout", args.reset_timeout, RESET_TIMEOUT_S)):
+            if value != default:
+                raise CommandLineError(f"{flag} applies with --endpoint only")
+        return
+    host, port = parse_endpoint(args.endpoint)
+    endpoint_ports(port, mission.vehicles)  # PORT + i for every vehicle
+    try:
+        socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+    except socket.gaierror as exc:
+        raise CommandLineError(f"--endpoint {args.endpoint}: host {host!r} does not resolve "
+                               f"({exc.strerror})") from exc
+    if args.wind:
+        raise CommandLineError("--wind applies to in-process flights only (the endpoint owns its air)")
+    if args.jobs is not None and args.jobs != 1:
+        raise CommandLineError(f"--endpoint flies the fields one after the other on the same vehicles: "
+                               f"--jobs must be 1, got {args.jobs}")
+    for flag, value in (("--time-scale", args.time_scale), ("--reset-timeout", args.reset_timeout)):
+        if not is_positive_number(value):
+            raise CommandLineError(f"{flag} must be > 0, got {value}")
+    if args.connect_timeout is not None and not is_positive_number(args.connect_timeout):
+        raise CommandLineError(f"--connect-timeout must be > 0, got {args.connect_timeout}")
 
 
 _flying: list[bool] = []  # in a pool worker: non-empty while a flight is under way
@@ -85,19 +198,46 @@ def _fly_one(mission: FlightMission, out: Path, quiet: bool, position: int) -> d
         _flying.clear()
 
 
+def _fly_in_turn(args: argparse.Namespace, missions: list[FlightMission],
+                 dirs: list[Path]) -> list[dict[str, Any]]:
+    """The fields one after the other against ``args.endpoint``; a flight whose vehicles were not
+    reset is not flown (the message on stderr), nor any after it."""
+    summaries: list[dict[str, Any]] = []
+    for k, (m, d) in enumerate(zip(missions, dirs, strict=True)):
+        if k:
+            print(f"{missions[k - 1].field.value.upper()} flown ({summaries[-1].get('status')}); "
+                  f"{m.field.value.upper()} next, on vehicles reset as for the first", file=sys.stderr)
+        try:
+            summaries.append(fly_over_endpoint(m, d, args.endpoint, time_scale=args.time_scale,
+                                               connect_timeout_s=args.connect_timeout,
+                                               reset_timeout_s=args.reset_timeout, quiet=args.quiet))
+        except VehiclesNotReset as exc:
+            print(f"dngvf paper: {m.field.value.upper()} not flown: {exc}", file=sys.stderr)
+            summaries.append({"status": "not flown", "complete": False})
+            break
+    return summaries
+
+
 def run_paper(args: argparse.Namespace) -> int:
     missions = [load_with_overrides(args, f) for f in FIELDS]  # refused here, before anything flies
+    check_endpoint(args, missions[0])
     out = args.out if args.out is not None else Path(time.strftime("dngvf-paper-%Y%m%d-%H%M%S"))
     prepare_run_dir(out)
     dirs = [out / f.value for f in FIELDS]
-    jobs = args.jobs if args.jobs is not None else min(len(FIELDS), os.cpu_count() or 1)
+    jobs = 1 if args.endpoint is not None else (
+        args.jobs if args.jobs is not None else min(len(FIELDS), os.cpu_count() or 1))
     if jobs < 1:
         raise CommandLineError(f"--jobs must be >= 1, got {jobs}")
+    where = f"over {args.endpoint}, one after the other" if args.endpoint else "in-process"
     print(f"flying {missions[0].name}: {missions[0].vehicles} vehicles, {missions[0].duration_s:g} s of "
-          f"formation, {' and '.join(f.value.upper() for f in FIELDS)} → {out}", file=sys.stderr)
+          f"formation, {' and '.join(f.value.upper() for f in FIELDS)} {where} → {out}", file=sys.stderr)
     try:
         with sigterm_interrupts():
-            if jobs == 1:  # an interruption stops here: the next flight is not started
+            if args.endpoint is not None:
+                summaries = _fly_in_turn(args, missions, dirs)
+                if any(s.get("status") == "not flown" for s in summaries):
+                    return INCOMPLETE  # no comparison without both flights
+            elif jobs == 1:  # an interruption stops here: the next flight is not started
                 summaries = [_fly(m, d, args.quiet) for m, d in zip(missions, dirs, strict=True)]
             else:
                 # fresh interpreters: each flight owns its JSBSim instances and its core
@@ -113,7 +253,7 @@ def run_paper(args: argparse.Namespace) -> int:
                         raise
     except KeyboardInterrupt as exc:
         return interrupted(exc, f"logs kept in {out} (summaries marked incomplete)")
-    compare(dirs, plots=out / "plots", json_path=out / "comparison.json")
+    compare_fields(out, dirs)
     if not all(s.get("complete") for s in summaries):
         return INCOMPLETE
     return 0

@@ -13,8 +13,13 @@ from typing import Any, NoReturn
 from missions.cli.options import int_in, positive_float, wind_ned
 from missions.errors import CommandLineError
 from sim.endpoint import EndpointConfigError, StreamRates
-from sim.server import ServerConfig, SimServer
+from sim.server import ServerConfig, ServerConfigError, SimServer
 from sim.world import MAX_WIND_M_S, WorldConfig
+
+# the flag of each ServerConfig field a ServerConfigError can name
+_FLAG = {"port": "--port", "local_port": "--local-port", "bind_host": "--bind", "remote_host": "--remote",
+         "speed": "--speed", "rates": "--rate", "gcs": "--no-gcs", "gcs_port": "--gcs-port",
+         "gcs_local_port": "--gcs-local-port", "gcs_host": "--gcs-host", "gcs_rates": "--gcs-port"}
 
 
 def _host(text: str) -> str:
@@ -79,8 +84,10 @@ class _OneLineParser(argparse.ArgumentParser):
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sim", help="serve simulated VTOLs over MAVLink (PX4 SITL conventions)",
                        description="Serve N simulated VTOL quadplanes; vehicle i has system id i+1 and "
-                                   "sends from BIND:(LOCAL_PORT+i) to REMOTE:(PORT+i), answering whoever "
-                                   "talks to it.")
+                                   "sends from BIND:(LOCAL_PORT+i) to REMOTE:(PORT+i) (the API link) and, "
+                                   "as PX4 SITL, from BIND:(GCS_LOCAL_PORT+i) to GCS_HOST:GCS_PORT (the "
+                                   "GCS link, the same port for every vehicle), answering whoever talks "
+                                   "to it on either.")
     p.__class__ = _OneLineParser  # this subcommand's parser only (add_parser builds the parent's class)
     p.add_argument("--vehicles", type=int_in(1, 255), default=1,
                    help="number of vehicles, 1..255 (system ids 1..N; default 1)")
@@ -92,6 +99,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="address the endpoints bind (default 127.0.0.1)")
     p.add_argument("--remote", type=_host, default="127.0.0.1",
                    help="address telemetry goes to before anyone talks (default 127.0.0.1)")
+    p.add_argument("--gcs-port", type=int_in(1, 65535), default=14550,
+                   help="GCS link: the port every vehicle sends to (default 14550, QGroundControl's)")
+    p.add_argument("--gcs-host", type=_host, default="127.0.0.1",
+                   help="GCS link: the address it sends to before anyone talks (default 127.0.0.1)")
+    p.add_argument("--gcs-local-port", type=int_in(1, 65535), default=18570,
+                   help="GCS link: local port of vehicle 0, vehicle i on +i (default 18570)")
+    p.add_argument("--no-gcs", dest="gcs", action="store_false",
+                   help="no GCS link (by default each vehicle has one, as PX4 SITL)")
     p.add_argument("--speed", type=positive_float(1000.0), default=1.0,
                    help="simulated seconds per real second, in (0, 1000] (default 1)")
     p.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0,
@@ -111,25 +126,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    n = args.vehicles
-    for flag, base in (("--port", args.port), ("--local-port", args.local_port)):
-        if base + n - 1 > 65535:
-            raise CommandLineError(f"{flag} {base} leaves no room for {n} vehicles "
-                                   f"(ports {base}..{base + n - 1})")
-    lo, hi = sorted((args.port, args.local_port))
-    if hi < lo + n:
-        raise CommandLineError(f"--port {args.port} and --local-port {args.local_port} overlap for "
-                               f"{n} vehicles (each needs {n} consecutive ports)")
+def _config(args: argparse.Namespace) -> ServerConfig:
+    """The server configuration of the flags; ServerConfig's own checks (port ranges and their
+    overlaps) are reported with the flags they come from."""
     rates = StreamRates(**dict(args.rate))  # unnamed streams keep their defaults
     try:
-        cfg = ServerConfig(world=WorldConfig(n_vehicles=args.vehicles, spacing_m=args.spacing, seed=args.seed,
-                                             wind_ned_m_s=args.wind),
-                           port=args.port, local_port=args.local_port, bind_host=args.bind,
-                           remote_host=args.remote, speed=args.speed, rates=rates,
-                           signing_key=args.signing_key, params=dict(args.param))
-    except EndpointConfigError as exc:  # the only endpoint settings not checked above are --param's
+        world = WorldConfig(n_vehicles=args.vehicles, spacing_m=args.spacing, seed=args.seed,
+                            wind_ned_m_s=args.wind)
+        return ServerConfig(world=world, port=args.port, local_port=args.local_port, bind_host=args.bind,
+                            remote_host=args.remote, speed=args.speed, rates=rates,
+                            signing_key=args.signing_key, params=dict(args.param), gcs=args.gcs,
+                            gcs_port=args.gcs_port, gcs_local_port=args.gcs_local_port,
+                            gcs_host=args.gcs_host)
+    except ServerConfigError as exc:
+        flags = _FLAG.get(exc.field, exc.field)
+        if exc.other is not None:
+            flags += f" and {_FLAG.get(exc.other, exc.other)}"
+        raise CommandLineError(f"{flags}: {exc.detail}") from None
+    except EndpointConfigError as exc:  # the only endpoint settings not checked by the parser: --param's
         raise CommandLineError(f"--param: {exc}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    n = args.vehicles
+    cfg = _config(args)
     stopping = []
 
     def _stop(signum: int, frame: object) -> None:
@@ -138,8 +158,10 @@ def run(args: argparse.Namespace) -> int:
     old = signal.signal(signal.SIGTERM, _stop)
     try:
         with SimServer(cfg) as server:
+            gcs = (f", GCS link {args.bind}:{args.gcs_local_port}..{args.gcs_local_port + n - 1} -> "
+                   f"{args.gcs_host}:{args.gcs_port}" if args.gcs else ", no GCS link")
             print(f"dngvf sim: {n} vehicle(s), system ids 1..{n}, {args.bind}:{args.local_port}.."
-                  f"{args.local_port + n - 1} -> {args.remote}:{args.port}..{args.port + n - 1}, "
+                  f"{args.local_port + n - 1} -> {args.remote}:{args.port}..{args.port + n - 1}{gcs}, "
                   f"speed {args.speed:g}x; ready", flush=True)
             try:
                 st = server.run(args.duration, stop=lambda: bool(stopping))
@@ -147,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
                 st = server.stats()
             print(f"dngvf sim: stopped at t={server.world.time_s:.2f} s (speed {st.achieved_speed:.2f}x, "
                   f"max lag {st.max_lag_s:.3f} s, {st.datagrams} datagrams in, {st.sent} messages out, "
-                  f"{st.dropped} dropped)", file=sys.stderr, flush=True)
+                  f"{st.dropped} dropped, {st.send_errors} send errors)", file=sys.stderr, flush=True)
     finally:
         signal.signal(signal.SIGTERM, old)
     return 0

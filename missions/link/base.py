@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from autopilot.modes import LandedState, Mode, Result, VtolState
@@ -67,6 +68,8 @@ class Telemetry:
     armed: bool
     # link clock when ``mode`` was heard (the HEARTBEAT over MAVLink); None: with the position
     mode_time_s: float | None = None
+    # the vehicle's own pre-arm verdict (SYS_STATUS's pre-arm-check health bit); None: not reported
+    ready_to_arm: bool | None = None
 
     @property
     def mode_heard_s(self) -> float:
@@ -222,6 +225,25 @@ class Link(ABC):
     def heartbeat_heard(self, i: int) -> bool:
         """Vehicle ``i`` has sent a HEARTBEAT; :meth:`heard` on a link without them (``hears_heartbeats``)."""
         return self.heard(i)
+
+    # --------------------------------------------------------------- parameters and status texts
+    def read_params(self, i: int, names: Sequence[str]) -> dict[str, float]:
+        """Vehicle ``i``'s values of the PX4 parameters ``names`` (PARAM_REQUEST_READ over MAVLink);
+        a name the vehicle did not answer for is absent from the result."""
+        self._check(i)
+        names = tuple(names)
+        for name in names:
+            if not isinstance(name, str) or not 0 < len(name) <= 16:
+                raise LinkError(f"a PX4 parameter name is a string of 1 to 16 characters, got {name!r}")
+        return self._read_params(i, names) if names else {}
+
+    def _read_params(self, i: int, names: tuple[str, ...]) -> dict[str, float]:
+        return {}  # a link without parameters: every name unanswered
+
+    def status_texts(self, i: int) -> list[tuple[float, int, str]]:
+        """The STATUSTEXTs vehicle ``i`` sent since the last call: (link time, MAV_SEVERITY, text)."""
+        self._check(i)
+        return []
 
     # --------------------------------------------------------------- commands
     def arm(self, i: int) -> LinkAck:

@@ -10,6 +10,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from autopilot.modes import Mode
+from autopilot.params import px4_values
 from missions.link.base import Link, LinkAck, LinkError, Quat, Telemetry
 
 if TYPE_CHECKING:
@@ -65,6 +66,11 @@ class InProcessLink(Link):
 
     def telemetry(self, i: int) -> Telemetry | None:
         return self._tel[self._check(i)]
+
+    def _read_params(self, i: int, names: tuple[str, ...]) -> dict[str, float]:
+        if i in self._cut:
+            return {}
+        return px4_values(self.world.vehicle(i).params, names)  # the firmware's own set, as PX4 answers
 
     def _acked(self, name: str, command: Callable[..., CommandAck], i: int, *args: object) -> LinkAck:
         """The world's answer to ``command(i, *args)`` as a :class:`LinkAck`; none while the link is cut."""

@@ -1,7 +1,9 @@
 """A :class:`~missions.link.base.Link` to PX4-speaking vehicles over MAVLink 2 / UDP, one port per vehicle.
 
-Any PX4 (SITL, ``dngvf sim``, an aircraft) as PX4's instances use their ports; ``advance(dt)`` waits
-real time (``dt / time_scale`` wall seconds, for a simulator running at ``time_scale`` × real time).
+Any PX4 (SITL, ``dngvf sim``, an aircraft) as PX4's instances use their ports. The link's time is the
+vehicles' own (:class:`~missions.link.clock.VehicleClock`, from the ``time_boot_ms`` of their
+telemetry): ``advance(dt)`` waits until ``dt`` seconds have passed on the vehicles, however fast or slow
+they run against the wall.
 Positions come from GLOBAL_POSITION_INT through :class:`autopilot.LocalTangentPlane` about the mission
 origin, since PX4 instances each keep their own local origin.
 """
@@ -19,7 +21,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot import LocalTangentPlane
 from autopilot.modes import LandedState, Mode, Px4Mode, Result, VtolState, sim_mode_of
 from autopilot.validation import is_positive_number
-from autopilot.wire import MavlinkPeer
+from autopilot.wire import MavlinkPeer, param_value
 from missions.link.base import (
     PX4_DISTINCT_API_PORTS,
     PX4_SITL_HOME,
@@ -31,6 +33,7 @@ from missions.link.base import (
     Vec3,
     px4_api_port,
 )
+from missions.link.clock import VehicleClock
 
 __all__ = ["MavlinkLink"]
 
@@ -41,7 +44,9 @@ _SIM_TO_PX4_CMD = {Mode.HOLD: Px4Mode.AUTO_LOITER, Mode.OFFBOARD: Px4Mode.OFFBOA
 class _Peer:
     """What the link knows of one vehicle: socket, parser, address, the latest of each message."""
 
-    def __init__(self, sock: socket.socket, sysid: int, key: bytes | None, own: tuple[int, int]) -> None:
+    def __init__(self, index: int, sock: socket.socket, sysid: int, key: bytes | None,
+                 own: tuple[int, int]) -> None:
+        self.index = index
         self.sock = sock
         self.sysid = sysid
         self.wire = MavlinkPeer(own[0], own[1], signing_key=key)
@@ -58,6 +63,9 @@ class _Peer:
         self.hb_t = -math.inf
         self.home_alt: float | None = None
         self.acks: list[tuple[int, int]] = []  # (command, result) not yet consumed
+        self.params: dict[str, float] = {}  # PARAM_VALUEs heard, by name
+        self.texts: list[tuple[float, int, str]] = []  # STATUSTEXTs not yet taken: (time, severity, text)
+        self.ready: bool | None = None  # SYS_STATUS pre-arm check (None: not reported)
         self.tel: Telemetry | None = None
         self.bad = 0
 
@@ -65,8 +73,10 @@ class _Peer:
 class MavlinkLink(Link):
     """``n`` PX4-speaking vehicles over UDP: vehicle ``i`` is heard on ``host:ports[i]`` with system id
     ``sysids[i]`` (default i + 1), and answered at the address it sends from. ``origin`` is the
-    mission frame's (lat, lon, alt AMSL); ``time_scale`` the simulator's speed factor (1 for PX4 SITL
-    or a real aircraft).
+    mission frame's (lat, lon, alt AMSL); ``time_scale`` the speed the vehicles are expected to run at
+    (vehicle seconds per wall second) until their own clocks have been measured, about a second after
+    first contact (1 for PX4 SITL or an aircraft; a wrong guess costs nothing after that).
+    ``command_timeout_s`` is wall time (an ACK is a round trip, not vehicle time).
 
     Without ``ports`` the ports are PX4 SITL's, :func:`px4_api_port` (``base_port + i``); PX4 sends
     every instance from 9 on to ``base_port + 9``, so more than 10 vehicles need explicit ``ports``
@@ -94,24 +104,24 @@ class MavlinkLink(Link):
             raise LinkError(f"ports and sysids must hold {n} entries, got {len(ports)} and {len(sysids)}")
         if len(set(ports)) != n:
             raise LinkError(f"one UDP port per vehicle is needed, got {ports}")
-        for v in (time_scale, command_timeout_s):
+        for name, v in (("time_scale", time_scale), ("command_timeout_s", command_timeout_s)):
             if not is_positive_number(v):
-                raise LinkError(f"time_scale and command_timeout_s must be > 0, got {v!r}")
+                raise LinkError(f"{name} must be a finite number > 0, got {v!r}")
         if signing_key is not None and (not isinstance(signing_key, bytes) or len(signing_key) != 32):
             raise LinkError("signing_key must be 32 bytes or None")
         self.origin = LocalTangentPlane(*origin)
         self.host, self.ports = host, ports
-        self._scale = float(time_scale)
+        # the wall clock read through this module's ``time`` at each call (tests put a fake one there)
+        self.clock = VehicleClock(n, initial_rate=float(time_scale), wall=lambda: time.monotonic())
         self._timeout = float(command_timeout_s)
         self._retries = max(1, int(command_retries))
         self._own = (system_id, component_id)
-        self._t0 = time.monotonic()
         self._hb_next = 0.0
         self._peers: list[_Peer] = []
         try:
-            for port, sid in zip(ports, sysids, strict=True):
+            for k, (port, sid) in enumerate(zip(ports, sysids, strict=True)):
                 sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                self._peers.append(_Peer(sk, sid, signing_key, self._own))
+                self._peers.append(_Peer(k, sk, sid, signing_key, self._own))
                 sk.setblocking(False)
                 sk.bind((host, port))
         except OSError:
@@ -122,7 +132,8 @@ class MavlinkLink(Link):
     # --------------------------------------------------------------- clock and pump
     @property
     def time_s(self) -> float:
-        return (time.monotonic() - self._t0) * self._scale
+        """Link time (s): the vehicles' own, :class:`~missions.link.clock.VehicleClock`."""
+        return self.clock.now()
 
     def close(self) -> None:
         for p in self._peers:
@@ -138,40 +149,48 @@ class MavlinkLink(Link):
         return f"udp://{self.host}:{','.join(str(x) for x in ps)}"
 
     def _step(self, dt: float) -> None:
-        self._pump_until(time.monotonic() + dt / self._scale)
+        self._pump(link_end=self.time_s + dt)
 
-    def _pump_until(self, wall_end: float, done: Callable[[], bool] | None = None) -> None:
+    def _pump(self, *, link_end: float | None = None, wall_end: float | None = None,
+              done: Callable[[], bool] | None = None) -> None:
+        """Read, stream and beat until link time ``link_end``, wall time ``wall_end`` or ``done()``,
+        whichever comes first (at least one pass)."""
         fds = list(self._by_fd)
         while True:
             now = time.monotonic()
-            t = (now - self._t0) * self._scale
+            t = self.time_s
             self._stream(t)
             if t >= self._hb_next:
-                self._hb_next = t + 1.0 * self._scale  # 1 Hz in wall time, as a GCS
+                self._hb_next = t + 1.0  # 1 Hz of the vehicles' time, as a GCS beats on theirs
                 for i in range(self.n):
                     self._send(i, self._peers[i].mav.heartbeat_encode(
                         mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                         mavlink.MAV_STATE_ACTIVE))
             if done is not None and done():
                 return
-            if now >= wall_end:
+            if (link_end is not None and t >= link_end - 1e-9) or (wall_end is not None and now >= wall_end):
                 return
             # wake by the next setpoint or heartbeat due, not a whole period after this pass: waiting a
             # period from each pass would add every wake-up's latency to the stream's period (a loaded
             # machine then streams at 17 Hz instead of 20)
+            rate = self.clock.rate
             due = min([self._hb_next, *(nx for nx, sp in zip(self._sp_next, self._sp, strict=True)
                                         if sp is not None)])
-            wait = min(wall_end - now, self._stream_dt / self._scale, (due - t) / self._scale)
+            if link_end is not None:
+                due = min(due, link_end)
+            wait = min(self._stream_dt, due - t) / rate
+            if wall_end is not None:
+                wait = min(wait, wall_end - now)
             ready, _, _ = select.select(fds, [], [], max(0.0, wait))
             for fd in ready:
                 self._read(self._by_fd[fd])
 
     def pump(self) -> None:
         """Read whatever is waiting (non-blocking) and keep the streams alive."""
-        ready, _, _ = select.select(list(self._by_fd), [], [], 0)  # _pump_until reads only before its end
+        ready, _, _ = select.select(list(self._by_fd), [], [], 0)  # _pump reads only before its end
         for fd in ready:
             self._read(self._by_fd[fd])
-        self._pump_until(time.monotonic())
+        self._pump(wall_end=time.monotonic())
 
     def _read(self, p: _Peer) -> None:
         for _ in range(256):
@@ -196,7 +215,9 @@ class MavlinkLink(Link):
 
     def _handle_message(self, p: _Peer, m: mavlink.MAVLink_message) -> None:
         """Take one message ``m`` heard from vehicle ``p`` into what the link knows of it."""
-        t = self.time_s
+        # the vehicle's time of the information, where the message carries it (else: heard now)
+        stamp = getattr(m, "time_boot_ms", None)
+        t = self.clock.heard(p.index, stamp / 1000.0) if isinstance(stamp, int) else self.time_s
         kind = m.get_type()
         if kind == "GLOBAL_POSITION_INT":
             p.global_position, p.global_position_t = m, t
@@ -223,6 +244,15 @@ class MavlinkLink(Link):
         elif kind == "COMMAND_ACK":
             if m.target_system in (0, self._own[0]):
                 p.acks.append((m.command, m.result))
+        elif kind == "SYS_STATUS":
+            prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+            p.ready = bool(m.onboard_control_sensors_health & prearm) if (
+                m.onboard_control_sensors_present & prearm) else None
+        elif kind == "PARAM_VALUE":
+            p.params[m.param_id] = param_value(m.param_value, m.param_type)
+        elif kind == "STATUSTEXT":
+            if len(p.texts) < 256:  # nobody reading them must not grow without bound
+                p.texts.append((t, int(m.severity), str(m.text)))
 
     def _update(self, p: _Peer) -> None:
         g = p.global_position
@@ -230,14 +260,15 @@ class MavlinkLink(Link):
         lat, lon, alt = g.lat * 1e-7, g.lon * 1e-7, g.alt / 1000.0
         n, e, d = self.origin.to_ned(lat, lon, alt)
         p.tel = Telemetry(p.global_position_t, (n, e, d), (g.vx / 100.0, g.vy / 100.0, g.vz / 100.0), p.att,
-                          p.airspeed, lat, lon, alt, p.vtol, p.landed, p.mode, p.armed, p.hb_t)
+                          p.airspeed, lat, lon, alt, p.vtol, p.landed, p.mode, p.armed, p.hb_t, p.ready)
 
     def telemetry(self, i: int) -> Telemetry | None:
         p = self._peers[self._check(i)]
         t = p.tel
         if t is not None and (t.mode is not p.mode or t.mode_time_s != p.hb_t or t.armed != p.armed
                               or t.vtol_state is not p.vtol
-                              or t.landed_state is not p.landed or t.euler_rad != p.att):
+                              or t.landed_state is not p.landed or t.euler_rad != p.att
+                              or t.ready_to_arm is not p.ready):
             self._update(p)  # newer heartbeat/state/attitude than the last position
         return p.tel
 
@@ -252,6 +283,29 @@ class MavlinkLink(Link):
 
     def bad_datagrams(self, i: int) -> int:
         return self._peers[self._check(i)].bad
+
+    def status_texts(self, i: int) -> list[tuple[float, int, str]]:
+        p = self._peers[self._check(i)]
+        texts, p.texts = p.texts, []
+        return texts
+
+    def _read_params(self, i: int, names: tuple[str, ...]) -> dict[str, float]:
+        """PARAM_REQUEST_READ by name for every name not yet answered, ``command_retries`` rounds of
+        ``command_timeout_s`` (wall) each; PX4 does not answer a name it does not have."""
+        p = self._peers[i]
+        if p.addr is None:
+            return {}
+        for name in names:
+            p.params.pop(name, None)  # only an answer to this request counts
+        for _ in range(self._retries):
+            missing = [n for n in names if n not in p.params]
+            if not missing:
+                break
+            for name in missing:
+                self._send(i, p.mav.param_request_read_encode(p.sysid, 1, name.encode(), -1))
+            self._pump(wall_end=time.monotonic() + self._timeout,
+                       done=lambda: all(n in p.params for n in names))
+        return {n: p.params[n] for n in names if n in p.params}
 
     # --------------------------------------------------------------- send
     def _send(self, i: int, msg: mavlink.MAVLink_message) -> bool:
@@ -291,7 +345,7 @@ class MavlinkLink(Link):
                         return True
                 return False
 
-            self._pump_until(time.monotonic() + self._timeout, done)
+            self._pump(wall_end=time.monotonic() + self._timeout, done=done)
             if got:
                 p.acks = [a for a in p.acks if a[0] != command]
                 try:

@@ -67,11 +67,20 @@ class Commander:
         return LandedState.ON_GROUND if on_ground else LandedState.IN_AIR
 
     # ----------------------------------------------------------------- command checks
+    def arm_refusal(self, on_ground: bool) -> str:
+        """Why an arm request would be refused now ("" if it would be accepted, also when already
+        armed: PX4 acknowledges that as accepted). The one rule behind :meth:`check_arm` and the
+        pre-arm-check bit the MAVLink endpoint reports."""
+        if not self.armed and not on_ground:
+            return "not on the ground"
+        return ""
+
     def check_arm(self, on_ground: bool) -> CommandAck | None:
         if self.armed:
             return self.ack("arm", Result.ACCEPTED, "already armed")
-        if not on_ground:
-            return self.ack("arm", Result.DENIED, "not on the ground")
+        why = self.arm_refusal(on_ground)
+        if why:
+            return self.ack("arm", Result.DENIED, why)
         return None
 
     def check_disarm(self, force: object, on_ground: bool) -> CommandAck | None:

@@ -152,6 +152,11 @@ class Vehicle:
         return (n, e, d)
 
     # ----------------------------------------------------------------- commands
+    def arm_refusal(self) -> str:
+        """Why :meth:`arm` would be refused now ("" if it would be accepted), judged on the state
+        :meth:`arm` judges on (the last outer-loop estimate)."""
+        return self.commander.arm_refusal(self._estimate.on_ground)
+
     def arm(self) -> CommandAck:
         cmd = self.commander
         ack = cmd.check_arm(self._estimate.on_ground)
