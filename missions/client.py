@@ -25,19 +25,30 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
+from types import MappingProxyType
 
 import numpy as np
 
 import guidance as g
-from autopilot import AirframeParams, FwVelocityController, LateralParams, TecsParams, ned_to_enu
+from autopilot import (
+    AirframeParams,
+    FwVelocityController,
+    LateralParams,
+    TecsParams,
+    ned_to_enu,
+    px4_values,
+    with_px4_values,
+)
+from autopilot.errors import ParameterError
 from autopilot.modes import LandedState, Mode, VtolState
-from autopilot.validation import is_positive_number
+from autopilot.validation import is_finite_number, is_positive_number
 from missions.link.base import Link, LinkAck, Telemetry
 
 __all__ = [
+    "VEHICLE_PARAMS",
     "ClientError",
     "EndAction",
     "GuidanceSpec",
@@ -51,6 +62,20 @@ __all__ = [
 ]
 
 Vec3 = tuple[float, float, float]
+
+# The PX4 parameters read from every vehicle at connect: the airframe's envelope and trims that the
+# client's TECS (38) and roll law (37) use. The laws' gains and time constants stay the client's own
+# (tuned with these laws, not PX4's); MIS_TAKEOFF_ALT is read and recorded, the mission's altitude flown.
+VEHICLE_PARAMS = (
+    "FW_AIRSPD_STALL", "FW_AIRSPD_MIN", "FW_AIRSPD_TRIM", "FW_AIRSPD_MAX",
+    "FW_THR_MIN", "FW_THR_TRIM", "FW_THR_MAX", "FW_P_LIM_MIN", "FW_P_LIM_MAX",
+    "FW_T_CLMB_MAX", "FW_T_SINK_MIN", "FW_T_SINK_MAX", "FW_T_CLMB_R_SP", "FW_T_SINK_R_SP",
+    "FW_T_RLL2THR", "FW_T_VERT_ACC", "FW_R_LIM", "FW_PN_R_SLEW_MAX", "MIS_TAKEOFF_ALT",
+)
+
+
+_SEVERITY = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO",
+             7: "DEBUG"}  # MAV_SEVERITY
 
 
 class ClientError(ValueError):
@@ -143,10 +168,15 @@ class MissionPlan:
     altitude_tolerance_m: float = 1.0
     lateral: LateralParams = field(default_factory=LateralParams)
     tecs: TecsParams = field(default_factory=_airframe_tecs)
+    # PX4-named values that override what the vehicles answer (names of VEHICLE_PARAMS)
+    vehicle_params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}), hash=False)
+    read_params: bool = True  # read VEHICLE_PARAMS from every vehicle at connect
+    ready_timeout_s: float = 60.0  # how long a vehicle that reports "not ready to arm" is waited for
 
     def __post_init__(self) -> None:
         for n in ("altitude_m", "guidance_hz", "duration_s", "retry_s", "connect_timeout_s",
-                  "climb_timeout_s", "transition_timeout_s", "offboard_lead_s", "altitude_tolerance_m"):
+                  "climb_timeout_s", "transition_timeout_s", "offboard_lead_s", "altitude_tolerance_m",
+                  "ready_timeout_s"):
             v = getattr(self, n)
             if not is_positive_number(v):
                 raise ClientError(f"MissionPlan.{n} must be a finite number > 0, got {v!r}")
@@ -158,10 +188,61 @@ class MissionPlan:
             raise ClientError("MissionPlan.guidance must be a GuidanceSpec")
         if not isinstance(self.end, EndAction):
             raise ClientError(f"MissionPlan.end must be an EndAction, got {self.end!r}")
+        if not isinstance(self.vehicle_params, Mapping):
+            raise ClientError(f"MissionPlan.vehicle_params must be a mapping, got {self.vehicle_params!r}")
+        try:
+            _check_names(self.vehicle_params)
+            laws_with(self, {})
+        except (ClientError, ParameterError) as exc:
+            raise ClientError(f"MissionPlan.vehicle_params: {exc}") from exc
         tau = np.asarray(self.tau0, dtype=float)
         if tau.ndim != 2 or tau.shape[0] != self.guidance.graph.n or not np.all(np.isfinite(tau)):
             raise ClientError(f"MissionPlan.tau0 must be finite, shape (n={self.guidance.graph.n}, m), "
                               f"got {tau.shape}")
+
+
+def default_vehicle_params(plan: MissionPlan) -> dict[str, float]:
+    """The values flown for a vehicle that does not answer: the plan's laws' (our airframe's unless
+    the caller gave others) and its take-off altitude as MIS_TAKEOFF_ALT."""
+    out = px4_values(plan.lateral, VEHICLE_PARAMS) | px4_values(plan.tecs, VEHICLE_PARAMS)
+    out["MIS_TAKEOFF_ALT"] = plan.altitude_m
+    return out
+
+
+def _check_names(values: Mapping[str, float]) -> None:
+    for name, value in values.items():
+        if name not in VEHICLE_PARAMS:
+            raise ClientError(f"{name!r} is not a parameter the client reads (one of "
+                              f"{', '.join(VEHICLE_PARAMS)})")
+        if not is_finite_number(value):
+            raise ClientError(f"{name} must be a finite number, got {value!r}")
+
+
+def check_vehicle_params(values: Mapping[str, float]) -> None:
+    """Refuse ``values`` (PX4 name → value) that are not VEHICLE_PARAMS, not finite, or out of range
+    with our airframe's other values (:class:`ClientError`, naming the parameter)."""
+    _check_names(values)
+    try:
+        with_px4_values(LateralParams(), values)
+        with_px4_values(_airframe_tecs(), values)
+    except ParameterError as exc:
+        raise ClientError(str(exc)) from exc
+
+
+def laws_with(plan: MissionPlan, answered: Mapping[str, float]) -> tuple[LateralParams, TecsParams]:
+    """The roll law's and TECS's parameters for a vehicle that answered ``answered``: the plan's, with
+    the vehicle's values, then the mission's overrides (``plan.vehicle_params``); raises
+    :class:`~autopilot.errors.ParameterError` for a combination out of range."""
+    values = dict(answered) | dict(plan.vehicle_params)
+    return with_px4_values(plan.lateral, values), with_px4_values(plan.tecs, values)
+
+
+@dataclass(frozen=True)
+class VehicleParam:
+    """One parameter as flown: its value and where it came from ("vehicle", "mission" or "default")."""
+
+    value: float
+    source: str
 
 
 @dataclass(frozen=True)
@@ -190,6 +271,13 @@ class MissionResult:
     events: tuple[str, ...]
     reason: str = ""  # why it ended early ("" when completed)
     tau_substep_limit_hits: int = 0  # guidance ticks whose τ sub-steps were cut to max_tau_substeps
+    # per vehicle, the VEHICLE_PARAMS flown (empty for a vehicle never connected)
+    vehicle_params: tuple[dict[str, VehicleParam], ...] = ()
+
+    @property
+    def partial(self) -> bool:
+        """Completed, but without every vehicle it started with."""
+        return self.completed and bool(self.dropped)
 
 
 class MissionClient:
@@ -217,8 +305,16 @@ class MissionClient:
         # link time at which each vehicle accepted its last mode change: a mode heard no later than
         # that (a HEARTBEAT sent before the switch and read after its ACK) says nothing of the new mode
         self._mode_set_at = [-math.inf] * link.n
+        self._params: list[dict[str, VehicleParam]] = [{} for _ in range(link.n)]
+        self._t_tick: float | None = None  # link time τ was last integrated to (None: guidance not begun)
         self.tau_substep_limit_hits = 0  # guidance ticks whose τ sub-steps were cut to max_tau_substeps
         self.stage = Stage.CONNECT
+
+    def controller(self, i: int) -> FwVelocityController:
+        """Vehicle ``i``'s fixed-wing controller, on the parameters set at connect."""
+        if isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < self.link.n:
+            raise ClientError(f"no vehicle {i!r} in this team (it has {self.link.n})")
+        return self._ctl[i]
 
     # --------------------------------------------------------------- helpers
     def _log(self, text: str) -> None:
@@ -234,6 +330,24 @@ class MissionClient:
 
     def _tel(self, i: int) -> Telemetry | None:
         return self.link.telemetry(i)
+
+    def _advance(self, dt: float) -> None:
+        """Let ``dt`` of link time pass; once guidance has begun, on guidance ticks, so that τ is
+        integrated and the setpoints follow through every wait (OFFBOARD retries, a stale vehicle)."""
+        if self._t_tick is None:
+            self.link.advance(dt)
+        else:
+            end = self.link.time_s + dt
+            h = 1.0 / self.plan.guidance_hz
+            while (left := end - self.link.time_s) > 1e-9:
+                self.link.advance(min(h, left))
+                self._tick(record=False)
+        self._take_status_texts()
+
+    def _take_status_texts(self) -> None:
+        for i in range(self.link.n):
+            for t, severity, text in self.link.status_texts(i):
+                self._log(f"vehicle {i} says ({_SEVERITY.get(severity, severity)}, at {t:.2f}): {text}")
 
     def _drop(self, i: int, why: str) -> None:
         if i in self._members:
@@ -264,7 +378,7 @@ class MissionClient:
             if each is not None:
                 for i in waiting:
                     each(i)
-            self.link.advance(poll_s)
+            self._advance(poll_s)
 
     def _retry(self, name: str, send: Callable[[int], LinkAck], attempts: int) -> None:
         """Send a command to every member until accepted, ``retry_s`` apart; drop who never accepts."""
@@ -280,9 +394,10 @@ class MissionClient:
                 else:
                     why = "no answer" if ack.result is None else f"{ack.result.name} {ack.reason}".strip()
                     self._log(f"vehicle {i}: {name} attempt {attempt + 1}: {why}")
+            self._take_status_texts()  # the vehicle's own reasons, next to the attempts they explain
             if not pending:
                 return
-            self.link.advance(self.plan.retry_s)
+            self._advance(self.plan.retry_s)
         for i in pending:
             self._drop(i, f"{name} never accepted")
 
@@ -302,7 +417,8 @@ class MissionClient:
     def result(self, completed: bool) -> MissionResult:
         reason = "" if completed else (self._reason or "no vehicle left")
         return MissionResult(self.stage, completed, tuple(self._members), tuple(self._dropped),
-                             tuple(self._ticks), tuple(self._events), reason, self.tau_substep_limit_hits)
+                             tuple(self._ticks), tuple(self._events), reason, self.tau_substep_limit_hits,
+                             tuple(dict(p) for p in self._params))
 
     def connect(self) -> None:
         self.stage = Stage.CONNECT
@@ -312,6 +428,37 @@ class MissionClient:
         if not self._members:
             self._reason = self._connect_failure(timeout)
         self._log(f"connected: {self._members}")
+        for i in list(self._members):
+            self._set_vehicle_params(i)
+
+    def _set_vehicle_params(self, i: int) -> None:
+        """Read vehicle ``i``'s VEHICLE_PARAMS, lay the mission's overrides over them and build its
+        controller; a vehicle that does not answer flies the defaults (warned), one whose values are
+        out of range is dropped."""
+        answered = self.link.read_params(i, VEHICLE_PARAMS) if self.plan.read_params else {}
+        missing = [n for n in VEHICLE_PARAMS if n not in answered and n not in self.plan.vehicle_params]
+        if self.plan.read_params and missing:
+            self._log(f"warning: vehicle {i} did not answer {len(missing)} of {len(VEHICLE_PARAMS)} "
+                      f"parameters ({', '.join(missing)}): flying the defaults for them")
+        try:
+            lateral, tecs = laws_with(self.plan, answered)
+        except ParameterError as exc:
+            self._drop(i, f"its parameters are out of range: {exc}")
+            return
+        self._ctl[i] = FwVelocityController(lateral, tecs)
+        flown = px4_values(lateral, VEHICLE_PARAMS) | px4_values(tecs, VEHICLE_PARAMS)
+        flown["MIS_TAKEOFF_ALT"] = answered.get("MIS_TAKEOFF_ALT", self.plan.altitude_m)
+        record: dict[str, VehicleParam] = {}
+        for name in VEHICLE_PARAMS:
+            source = ("mission" if name in self.plan.vehicle_params else
+                      "vehicle" if name in answered else "default")
+            record[name] = VehicleParam(flown[name], source)
+        self._params[i] = record
+        changed = {n: v.value for n, v in record.items() if v.source != "default"
+                   and default_vehicle_params(self.plan).get(n) != v.value}
+        if changed:
+            self._log(f"vehicle {i} parameters other than the defaults: "
+                      + ", ".join(f"{n}={v:g}" for n, v in changed.items()))
 
     def _connect_failure(self, timeout_s: float) -> str:
         """What nobody sent within ``timeout_s``: a HEARTBEAT, or a position after one; and where."""
@@ -326,6 +473,15 @@ class MissionClient:
 
     def arm(self) -> None:
         self.stage = Stage.ARM
+
+        def ready(i: int) -> bool:  # PX4 reports its pre-arm verdict; a vehicle that does not is tried
+            t = self._tel(i)
+            return t is None or t.ready_to_arm is not False
+
+        if not all(ready(i) for i in self._members):
+            self._log("waiting for the vehicles' pre-arm checks: "
+                      f"{[i for i in self._members if not ready(i)]}")
+            self._wait(ready, self.plan.ready_timeout_s, "pre-arm checks")
         self._retry("arm", self.link.arm, self.plan.command_attempts)
         self._log(f"armed: {self._members}")
 
@@ -359,11 +515,10 @@ class MissionClient:
         self.stage = Stage.OFFBOARD
         if self.plan.project_tau:
             self._project_tau()
-        self._tick(0.0, record=False)  # the first guidance setpoints start each stream
-        t_end = self.link.time_s + self.plan.offboard_lead_s
-        while self.link.time_s < t_end:
-            self.link.advance(1.0 / self.plan.guidance_hz)
-            self._tick(1.0 / self.plan.guidance_hz, record=False)
+        self._t_tick = self.link.time_s  # guidance begins: from here τ runs through every wait
+        self._tick(record=False)  # the first guidance setpoints start each stream
+        hz = self.plan.guidance_hz  # the lead in whole guidance periods: ticks stay on one grid
+        self._advance(math.ceil(self.plan.offboard_lead_s * hz - 1e-9) / hz)
         self._retry("offboard", self._set_offboard, self.plan.command_attempts)
         self._log(f"offboard: {self._members}")
 
@@ -378,24 +533,23 @@ class MissionClient:
         self.stage = Stage.GUIDANCE
         h = 1.0 / self.plan.guidance_hz
         t_end = self.link.time_s + self.plan.duration_s
-        last = self.link.time_s
         while self.link.time_s < t_end - 1e-9 and self._members:
             self.link.advance(h)
-            now = self.link.time_s
+            self._take_status_texts()
             self._check_stale()
             for i in list(self._members):
                 t = self._tel(i)
                 if t is not None and t.mode is not Mode.OFFBOARD and t.mode_heard_s > self._mode_set_at[i]:
                     self._drop(i, f"left OFFBOARD (mode {getattr(t.mode, 'name', t.mode)})")
             if self._members:
-                self._tick(now - last)
-            last = now
+                self._tick()
 
     def finish(self) -> None:
         self.stage = Stage.END
         mode = self.plan.end.mode
         for i in self._members:
             self.link.stop_stream(i)
+        self._t_tick = None  # guidance is over: waits no longer tick
         self._retry(f"end ({mode.name})", lambda i: self.link.set_mode(i, mode), 3)
         self._log(f"end: {mode.name} for {self._members}")
 
@@ -431,8 +585,10 @@ class MissionClient:
             fld = self._fields[key] = self.plan.guidance.build(key)
         return fld
 
-    def _tick(self, h: float, record: bool = True) -> None:
-        """Integrate τ over the last ``h`` seconds, then send every member its new attitude target."""
+    def _tick(self, record: bool = True) -> None:
+        """Integrate τ since the last tick (link time), then send every member its new attitude target."""
+        now = self.link.time_s
+        h = 0.0 if self._t_tick is None else max(0.0, now - self._t_tick)
         members = tuple(self._members)
         tels = [t for t in (self._tel(i) for i in members) if t is not None]
         if len(tels) != len(members):  # a member without telemetry yet
@@ -447,6 +603,7 @@ class MissionClient:
         if h > 0:
             tau, subs = self.integrate_tau(fld, x - h * vel, vel, tau, h)
             self._tau[idx] = tau
+        self._t_tick = now
         terms = fld.terms(np.concatenate([x, tau], axis=1))
         v_cmd = terms.xi_dot[:, : fld.d]
         for row, (i, t) in enumerate(zip(members, tels, strict=True)):

@@ -18,6 +18,7 @@ from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, replace
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 from urllib.parse import urlparse
 
@@ -132,7 +133,8 @@ def make_plan(mission: FlightMission, planned: PlannedFlight | None = None) -> M
     return MissionPlan(spec, tau0=tuple(mission.tau0 for _ in range(mission.vehicles)),
                        altitude_m=mission.altitude_m, guidance_hz=mission.rate_hz,
                        duration_s=mission.duration_s, end=end, min_tau_substeps=mission.min_substeps,
-                       max_tau_substeps=mission.max_substeps, project_tau=mission.project_tau)
+                       max_tau_substeps=mission.max_substeps, project_tau=mission.project_tau,
+                       vehicle_params=MappingProxyType(dict(mission.vehicle_params)))
 
 
 def make_world(mission: FlightMission) -> World:
@@ -167,14 +169,14 @@ def endpoint_ports(port: int, n: int) -> tuple[int, ...]:
     return tuple(range(port, port + n))
 
 
-def make_link(mission: FlightMission, endpoint: str | None = None, *, time_scale: float = 1.0) -> Link:
+def make_link(mission: FlightMission, endpoint: str | None = None) -> Link:
     """In-process lockstep world (``endpoint`` None) or MAVLink UDP to ``endpoint`` (vehicle i on
     PORT + i, :func:`endpoint_ports`)."""
     if endpoint is None:
         return InProcessLink(make_world(mission))
     host, port = parse_endpoint(endpoint)
-    return MavlinkLink(mission.vehicles, ports=endpoint_ports(port, mission.vehicles), host=host,
-                       time_scale=time_scale)
+    # the link keeps the vehicles' own time (however fast a simulator runs): no speed to be told
+    return MavlinkLink(mission.vehicles, ports=endpoint_ports(port, mission.vehicles), host=host)
 
 
 def _connect_timeout(timeout_s: float) -> float:
@@ -234,6 +236,9 @@ class _Recorder(LinkObserver):
     def on_stream_stopped(self, i: int) -> None:
         self.setpoints[i] = None
 
+    def on_wire(self, i: int, frame: bytes, sent: bool) -> None:
+        self._log.wire(i, frame, sent)
+
     def flush(self) -> None:
         """Write the held sample, if any."""
         if self._held is not None:
@@ -291,7 +296,7 @@ class Runner:
         (summary ``complete: false``) and propagates."""
         m = self.mission
         log = FlightLog(self.out_dir, n=m.vehicles, header=self._header(), window=m.window(),
-                        obstacles=m.obstacles)
+                        obstacles=m.obstacles, raw_tlog=self.link.carries_wire)
         client = MissionClient(self.link, self.plan, log=log.event,
                                on_tick=lambda tk: self._tick(log, rec, tk))
 
@@ -325,7 +330,13 @@ class Runner:
         log.tau_substep_limit_hits = result.tau_substep_limit_hits
         for i, t in result.dropped:
             log.dropped(i, t)
-        if result.completed:
+        log.vehicle_params = [{n: {"value": p.value, "source": p.source} for n, p in ps.items()}
+                              for ps in result.vehicle_params]
+        if result.partial:
+            lost = ", ".join(f"{i} at {t:.1f} s" for i, t in result.dropped)
+            summary = log.close(RunStatus.PARTIAL, f"flown to the end by vehicles {list(result.members)}; "
+                                f"dropped: {lost} (events.log says why)")
+        elif result.completed:
             summary = log.close(RunStatus.COMPLETE)
         else:
             summary = log.close(RunStatus.FAILED, f"mission ended at stage {result.stage.value}: "
@@ -358,7 +369,7 @@ class Runner:
             self._progress(Progress(stage, t, frac))
 
 
-def fly(mission: FlightMission, out_dir: Path | str, *, endpoint: str | None = None, time_scale: float = 1.0,
+def fly(mission: FlightMission, out_dir: Path | str, *, endpoint: str | None = None,
         progress: Callable[[Progress], None] | None = None,
         connect_timeout_s: float | None = None, planned: PlannedFlight | None = None) -> RunResult:
     """Build the link for ``endpoint`` (in-process when None), fly, close the link; ``planned`` is the
@@ -370,7 +381,7 @@ def fly(mission: FlightMission, out_dir: Path | str, *, endpoint: str | None = N
     if connect_timeout_s is not None:
         _connect_timeout(connect_timeout_s)  # refuse before the run dir
     prepare_run_dir(out_dir)  # refuse before anything flies
-    link = make_link(mission, endpoint, time_scale=time_scale)
+    link = make_link(mission, endpoint)
     try:
         return Runner(mission, link, out_dir, link_name=endpoint or "in-process", progress=progress,
                       connect_timeout_s=connect_timeout_s, planned=planned).run()

@@ -119,10 +119,10 @@ def test_a_bug_from_the_shell_shows_its_traceback(body: str, last: str) -> None:
 
 def test_a_user_error_from_the_shell_is_one_line(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "missions.cli", "run", "sitl_8vtol", "--out",
-                        str(tmp_path / "run"), "--time-scale", "0", "--quiet"], cwd=ROOT, text=True,
+                        str(tmp_path / "run"), "--connect-timeout", "0", "--quiet"], cwd=ROOT, text=True,
                        capture_output=True, timeout=120)
     assert r.returncode == 1 and r.stdout == ""
-    assert r.stderr.splitlines() == ["dngvf run: error: --time-scale must be > 0, got 0.0"]
+    assert r.stderr.splitlines() == ["dngvf run: error: --connect-timeout must be > 0, got 0.0"]
     assert not (tmp_path / "run").exists()  # refused before the run directory
 
 

@@ -15,9 +15,10 @@ from helpers import replace_once
 from pymavlink import mavutil
 
 from autopilot import AirframeParams, LateralParams
-from missions.client import Stage
+from missions.client import VEHICLE_PARAMS, Stage
 from missions.config.flight import load_flight, resolve_mission
 from missions.config.kinds import FieldKind
+from missions.link import InProcessLink
 from missions.logs import CSV_COLUMNS, SUMMARY_KEYS, RunStatus
 from missions.runner import Progress, Runner, RunnerError, fly, make_link, parse_endpoint
 
@@ -151,6 +152,13 @@ def test_summary_keys_and_metrics(run_dir: tuple[Path, list[Progress]]) -> None:
     # on the ground they stand 15 m apart, the least distance can only be smaller (measured 13.6-15.0)
     assert 12.0 < m["min_distance_m"] <= 15.0
     assert s["mission_config"]["team"]["vehicles"] == N
+    # every vehicle's parameters as flown: the firmware answered each with its own set's value
+    assert len(s["vehicle_params"]) == N
+    for vp in s["vehicle_params"]:
+        assert set(vp) == set(VEHICLE_PARAMS) and {p["source"] for p in vp.values()} == {"vehicle"}
+        assert vp["FW_AIRSPD_TRIM"]["value"] == tecs.airspeed.fw_airspd_trim
+        assert vp["FW_R_LIM"]["value"] == lat.fw_r_lim
+    assert s["tlog"].startswith("encoded")  # in-process: no wire to record
 
 
 def test_csv_reproduces_the_summary_averages(run_dir: tuple[Path, list[Progress]]) -> None:
@@ -175,6 +183,31 @@ def test_csv_reproduces_the_summary_averages(run_dir: tuple[Path, list[Progress]
     assert avg("ec2") == pytest.approx(m["avg_ec2"], rel=1e-6, abs=0.0)
     assert avg("ec1") == pytest.approx(m["avg_ec1"], rel=1e-6, abs=0.0)
     assert avg("es_m") == pytest.approx(m["avg_es"], rel=1e-4)  # es_m: 0.1 mm
+
+
+def test_a_run_that_lost_a_vehicle_is_partial_not_complete(tmp_path: Path) -> None:
+    """Vehicle 1's radio is cut 2 s into the formation phase: the run flies to its end with vehicle 0
+    and says so: status "partial" (exit 4), not complete, the error naming who was dropped."""
+    from missions.cli.run import PARTIAL, exit_status
+
+    m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(vehicles=2, duration_s=8.0)
+    link = make_link(m)
+    assert isinstance(link, InProcessLink)
+
+    def on_sample(t: float, stage: Stage) -> None:
+        if stage is Stage.GUIDANCE and r._t_formation0 is not None and t > r._t_formation0 + 2.0:
+            link.cut(1)
+
+    r = Runner(m, link, tmp_path / "run", on_sample=on_sample)
+    res = r.run()
+    s = res.summary
+    assert res.status is RunStatus.PARTIAL and s["status"] == "partial" and s["complete"] is False
+    assert [d[0] for d in s["dropped"]] == [1]
+    assert "flown to the end by vehicles [0]" in s["error"] and "dropped: 1 at" in s["error"]
+    # the formation phase ran its whole length with the one left
+    assert s["formation_time_s"] == pytest.approx(8.0, abs=0.2 + 1e-9)
+    assert exit_status(RunStatus.PARTIAL) == PARTIAL == 4 and exit_status(RunStatus.COMPLETE) == 0
+    assert exit_status(RunStatus.FAILED) == 3
 
 
 def test_runner_refuses_a_link_of_the_wrong_size(tmp_path: Path) -> None:
@@ -206,7 +239,7 @@ def test_same_command_over_mavlink_to_dngvf_sim(tmp_path: Path) -> None:
     out = tmp_path / "udp"
     with dngvf_sim(2, base, speed, params={"COM_OF_LOSS_T": speed * 1.0}):
         assert main(["run", "sitl_8vtol", "--out", str(out), "--vehicles", "2", "--duration", "20", "--quiet",
-                     "--endpoint", f"udp://127.0.0.1:{base}", "--time-scale", str(speed)]) == 0
+                     "--endpoint", f"udp://127.0.0.1:{base}"]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["complete"] and s["link"] == f"udp://127.0.0.1:{base}" and s["vehicles"] == 2
     assert s["metrics"]["window_s"] is not None and math.isfinite(s["metrics"]["avg_es"])
@@ -229,8 +262,21 @@ def test_same_command_over_mavlink_to_dngvf_sim(tmp_path: Path) -> None:
     assert len(began) == 1
     assert all(b - a >= 0.2 - 1e-3 for a, b in itertools.pairwise(t)) and len(t) <= 20 * 5
     assert t[0] >= began[0] + 0.2 - 0.006 and t[-1] >= began[0] + 20.0 - 0.006
+    # the tlog is the wire: vehicle 1's own frames at their own rate (GLOBAL_POSITION_INT at the
+    # endpoint's 50 Hz of its time, counted on its own stamps) and the setpoints the client sent
+    assert s["tlog"].startswith("raw")
     mlog = mavutil.mavlink_connection(str(out / "vehicle1.tlog"))
-    assert mlog.recv_match(type="NAMED_VALUE_FLOAT") is not None
+    stamps, setpoints = [], 0
+    while (msg := mlog.recv_match()) is not None:
+        if msg.get_type() == "GLOBAL_POSITION_INT" and msg.get_srcSystem() == 2:
+            stamps.append(msg.time_boot_ms / 1000.0)
+        elif msg.get_type() == "SET_ATTITUDE_TARGET" and msg.get_srcSystem() == 245:
+            setpoints += 1
+    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    assert rate == pytest.approx(50.0, rel=0.02)  # a 20 ms period in whole ms: 49.0-51.0 Hz
+    # the 20-Hz stream through the 20-s formation phase: 400 sends; one due while the client was busy
+    # is not made up in a burst, so a loaded machine loses a few (10 % is 4 x PX4's 2-Hz minimum margin)
+    assert setpoints >= 0.9 * 20 * 20
 
 
 def test_no_server_on_the_endpoint_names_it_and_the_wait(tmp_path: Path,

@@ -34,7 +34,10 @@ from missions.runner import (
     sigterm_interrupts,
 )
 
+# exit statuses of a flight (docs/missions.md): 0 complete; PARTIAL flown to its end without every
+# vehicle; INCOMPLETE ended early (no vehicle left, an error); 130 / 143 interrupted
 INCOMPLETE = 3
+PARTIAL = 4
 INTERRUPTED = 130  # Ctrl-C (128 + SIGINT)
 TERMINATED = 143  # SIGTERM (128 + SIGTERM): stopped as on Ctrl-C, told apart by the shell
 DEFAULT_MISSION = "sitl_8vtol"
@@ -81,8 +84,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_flight_options(p)
     p.add_argument("--endpoint", metavar="URL",
                    help="fly over MAVLink: udp://HOST:PORT, vehicle i on PORT + i (PX4 SITL, dngvf sim)")
-    p.add_argument("--time-scale", type=float, default=1.0, metavar="X",
-                   help="with --endpoint: the simulator's speed factor (dngvf sim --speed); 1 for PX4")
     p.add_argument("--connect-timeout", type=float, metavar="S",
                    help="seconds (link time) to wait for every vehicle's first HEARTBEAT and position "
                    "(default 30)")
@@ -139,8 +140,6 @@ def run_run(args: argparse.Namespace) -> int:
                                    f"({exc.strerror})") from exc
         if args.wind:
             raise CommandLineError("--wind applies to in-process flights only (the endpoint owns its air)")
-    if not is_positive_number(args.time_scale):
-        raise CommandLineError(f"--time-scale must be > 0, got {args.time_scale}")
     if args.connect_timeout is not None and not is_positive_number(args.connect_timeout):
         raise CommandLineError(f"--connect-timeout must be > 0, got {args.connect_timeout}")
     # with obstacles: plan first (once: the plan is passed on), refuse an unclear plan (exit 1)
@@ -161,11 +160,16 @@ def run_run(args: argparse.Namespace) -> int:
     progress = FlightBar(mission.field.value, quiet=args.quiet)
     try:
         with sigterm_interrupts():
-            res = fly(mission, args.out, endpoint=args.endpoint, time_scale=args.time_scale,
+            res = fly(mission, args.out, endpoint=args.endpoint,
                       progress=progress, connect_timeout_s=args.connect_timeout, planned=planned)
     except KeyboardInterrupt as exc:
         return interrupted(exc, f"logs kept in {args.out} (summary marked incomplete)")
     finally:
         progress.close()
     report(res)
-    return 0 if res.status is RunStatus.COMPLETE else INCOMPLETE
+    return exit_status(res.status)
+
+
+def exit_status(status: RunStatus) -> int:
+    """The process exit status of a flight that ended with ``status``."""
+    return {RunStatus.COMPLETE: 0, RunStatus.PARTIAL: PARTIAL}.get(status, INCOMPLETE)

@@ -16,6 +16,8 @@ Layout (every key with its default in ``docs/missions.md``)::
     [sim]        seed, wind_ned_m_s, turbulence ("none" | "milspec" | "tustin"),
                  turbulence_wind_m_s, turbulence_severity
     [log]        rate_hz
+    [vehicle_params]  PX4 parameters (FW_AIRSPD_TRIM = 16.0, ...; names of missions.client.VEHICLE_PARAMS)
+                 that override what the vehicles answer at connect
     [planning], [[obstacle]]   optional: plan the strip around obstacles (Remark 5) before flying;
                  read by missions/config/plan.py (docs/planning.md). planning.reference, closed and
                  formation_radius must describe [surface]'s strip: the surface flown is the one planned.
@@ -44,6 +46,7 @@ from guidance.curves import Circle, Curve, HermiteCurve, fitted_circle
 from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from guidance.planning import PlanResult, plan_surface, surface_clearance
 from guidance.ptframe import APPENDIX_B_POINTS, PTFrameSurface
+from missions.client import VEHICLE_PARAMS, check_vehicle_params
 from missions.config.kinds import FieldKind, GraphKind
 from missions.config.plan import PlanConfig, PlanConfigError, parse_plan, point3
 from missions.config.toml import ConfigError, Table, load_toml
@@ -176,6 +179,8 @@ class FlightMission:
     turbulence_severity: int
     # log
     log_rate_hz: float
+    # [vehicle_params]: PX4 name → value, laid over what each vehicle answers
+    vehicle_params: tuple[tuple[str, float], ...] = ()
     # [planning] and [[obstacle]] (None without them): the strip is planned before flying
     plan: PlanConfig | None = None
 
@@ -285,6 +290,7 @@ class FlightMission:
                     "turbulence": self.turbulence.value, "turbulence_wind_m_s": self.turbulence_wind_m_s,
                     "turbulence_severity": self.turbulence_severity},
             "log": {"rate_hz": self.log_rate_hz},
+            **({"vehicle_params": dict(self.vehicle_params)} if self.vehicle_params else {}),
             **({} if self.plan is None else _plan_tables(self.plan)),
         }
 
@@ -486,6 +492,16 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
     lg = top.table("log", {})
     log_rate = lg.number("rate_hz", 5.0, positive=True)
     lg.done()
+
+    vp = top.table("vehicle_params", {})
+    vp.check_keys(VEHICLE_PARAMS)
+    vehicle_params = tuple((name, vp.number(name)) for name in VEHICLE_PARAMS if vp.has(name))
+    try:
+        check_vehicle_params(dict(vehicle_params))
+    except ValueError as exc:
+        raise FlightConfigError(p, "vehicle_params", f"out of range with the airframe's other values: "
+                                f"{exc}") from exc
+    vp.done()
     top.ignore("planning", "obstacle")  # read by _parse_planning below
     top.done()
     plan = _parse_planning(data, p, reference, closed, radius)
@@ -499,7 +515,7 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
         tau0=tau0, min_substeps=min_sub, max_substeps=max_sub, altitude_m=altitude,
         duration_s=duration, end=end, project_tau=project_tau, settle_s=settle, window_end_s=wend,
         seed=seed, wind_ned_m_s=wind, turbulence=turb, turbulence_wind_m_s=turb_wind,
-        turbulence_severity=turb_sev, log_rate_hz=log_rate, plan=plan,
+        turbulence_severity=turb_sev, log_rate_hz=log_rate, vehicle_params=vehicle_params, plan=plan,
     )
     try:
         surface = mission.build_surface()

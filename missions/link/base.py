@@ -123,6 +123,10 @@ class LinkObserver:
     def on_command(self, i: int, ack: LinkAck) -> None:
         """Vehicle ``i`` answered a command (or did not: ``ack.result`` None)."""
 
+    def on_wire(self, i: int, frame: bytes, sent: bool) -> None:
+        """One MAVLink frame to (``sent``) or from vehicle ``i``'s port, as it went over the wire
+        (links with :attr:`Link.carries_wire` only)."""
+
 
 class Link(ABC):
     """A team of ``n`` vehicles (see the module docstring).
@@ -133,6 +137,7 @@ class Link(ABC):
     """
 
     hears_heartbeats = False  # True when HEARTBEATs are heard apart from positions (MAVLink)
+    carries_wire = False  # True when observers are told every frame sent and received (on_wire)
 
     def __init__(self, n: int, *, stream_hz: float, stale_after_s: float) -> None:
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
@@ -265,6 +270,10 @@ class Link(ABC):
     def set_mode(self, i: int, mode: Mode) -> LinkAck:
         """HOLD, OFFBOARD, RTL or LAND."""
         return self._commanded(i, self._set_mode(self._check(i), mode))
+
+    def _wire(self, i: int, frame: bytes, sent: bool) -> None:
+        for obs in self._observers:
+            obs.on_wire(i, frame, sent)
 
     def _commanded(self, i: int, ack: LinkAck) -> LinkAck:
         for obs in tuple(self._observers):

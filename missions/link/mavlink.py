@@ -84,6 +84,7 @@ class MavlinkLink(Link):
     refused with a :class:`LinkError` rather than guessed."""
 
     hears_heartbeats = True
+    carries_wire = True
 
     def __init__(self, n: int, *, ports: tuple[int, ...] | None = None, base_port: int = 14540,
                  host: str = "127.0.0.1", sysids: tuple[int, ...] | None = None,
@@ -208,6 +209,8 @@ class MavlinkLink(Link):
                 if isinstance(m, mavlink.MAVLink_bad_data | mavlink.MAVLink_unknown):
                     p.bad += 1
                     continue
+                if self._observers:
+                    self._wire(p.index, m.get_msgbuf(), False)
                 if m.get_srcSystem() != p.sysid or m.get_srcComponent() != 1:
                     continue
                 p.addr = (addr[0], addr[1])
@@ -312,11 +315,14 @@ class MavlinkLink(Link):
         p = self._peers[i]
         if p.addr is None:
             return False  # not heard yet: PX4 answers only after it has sent to us
+        buf = p.wire.pack(msg)
         try:
-            p.sock.sendto(p.wire.pack(msg), p.addr)
-            return True
+            p.sock.sendto(buf, p.addr)
         except OSError:
             return False
+        if self._observers:
+            self._wire(i, buf, True)
+        return True
 
     def _send_attitude(self, i: int, q: Quat, thrust: float) -> None:
         p = self._peers[i]

@@ -30,11 +30,16 @@ _SUMMARY_EVERY_S = 10.0  # link time between summary rewrites
 
 
 class FlightLog:
-    """Every file of one run in ``out_dir`` (which :func:`prepare_run_dir` must accept)."""
+    """Every file of one run in ``out_dir`` (which :func:`prepare_run_dir` must accept).
+
+    ``raw_tlog``: the tlogs hold the MAVLink frames as they went over the wire (:meth:`wire`, every
+    message at its own rate, as QGroundControl records them); else each log sample is encoded into
+    frames (in-process runs, which have no wire).
+    """
 
     def __init__(self, out_dir: Path | str, *, n: int, header: dict[str, Any],
                  window: tuple[float, float], origin_alt_m: float = 0.0,
-                 obstacles: Sequence[Obstacle] = ()) -> None:
+                 obstacles: Sequence[Obstacle] = (), raw_tlog: bool = False) -> None:
         self.dir = prepare_run_dir(out_dir)
         self.n = n
         self._header = dict(header)
@@ -52,7 +57,9 @@ class FlightLog:
         self._formation_start: float | None = None
         self._dropped: list[tuple[int, float]] = []
         self._next_summary = _SUMMARY_EVERY_S
+        self._raw = bool(raw_tlog)
         self._closed = False
+        self.vehicle_params: list[dict[str, Any]] = []  # set by the runner: the parameters flown
         self.status = RunStatus.RUNNING
         self.error = ""
         self.tau_substep_limit_hits = 0  # set by the runner: guidance ticks cut to max_tau_substeps
@@ -64,6 +71,12 @@ class FlightLog:
 
     def dropped(self, vehicle: int, time_s: float) -> None:
         self._dropped.append((vehicle, time_s))
+
+    def wire(self, vehicle: int, frame: bytes, sent: bool) -> None:
+        """A frame to or from ``vehicle`` as it went over the wire (raw tlogs only; written at the next
+        sample)."""
+        if self._raw and not self._closed:
+            self._tlogs[vehicle].write_frame(time.time(), frame)
 
     def sample(self, time_s: float, stage: str, tels: Sequence[Telemetry | None],
                setpoints: Sequence[Setpoint | None],
@@ -92,7 +105,8 @@ class FlightLog:
                 continue
             tk = ticks.get(i) if ticks is not None else None
             self._csv.row(time_s, t_form, i, stage, tel, sp, tk)
-            self._tlogs[i].record(time_s, tel, sp, tk)
+            if not self._raw:
+                self._tlogs[i].record(time_s, tel, sp, tk)
         self._csv.flush()
         for w in self._tlogs:
             w.flush()
@@ -126,6 +140,10 @@ class FlightLog:
             "metrics": self.metrics().to_dict(self._window),
             "dropped": [list(d) for d in self._dropped],
             "tau_substep_limit_hits": self.tau_substep_limit_hits,
+            "vehicle_params": self.vehicle_params,
+            "tlog": ("raw: the MAVLink frames sent and received, as they went over the wire" if self._raw
+                     else "encoded: each log sample's telemetry, setpoint and guidance terms as MAVLink "
+                          "frames (no wire in-process)"),
             "files": sorted(["log.csv", "events.log", "summary.json",
                              *(w.path.name for w in self._tlogs)]),
         })

@@ -35,13 +35,15 @@ __all__ = [
 SUMMARY_KEYS: tuple[str, ...] = (
     "mission", "mission_file", "field", "seed", "vehicles", "link", "status", "complete", "error",
     "packages", "sim_time_s", "wall_time_s", "real_time_factor", "formation_start_s",
-    "formation_time_s", "metrics", "dropped", "tau_substep_limit_hits", "files", "mission_config",
+    "formation_time_s", "metrics", "dropped", "tau_substep_limit_hits", "vehicle_params", "tlog", "files",
+    "mission_config",
 )
 
 
 class RunStatus(Enum):
     RUNNING = "running"
     COMPLETE = "complete"
+    PARTIAL = "partial"  # flown to its end, but without every vehicle it started with (``dropped``)
     INTERRUPTED = "interrupted"  # Ctrl-C
     FAILED = "failed"  # an exception, or the mission ended without its vehicles
 

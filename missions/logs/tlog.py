@@ -40,6 +40,12 @@ class TlogWriter:
         self._mav.seq = (self._mav.seq + 1) % 256  # pack() does not advance the sequence
         self._pending.append(struct.pack(">Q", int(self._epoch_us + time_s * 1e6)) + buf)
 
+    def write_frame(self, epoch_s: float, frame: bytes) -> None:
+        """Queue one frame as it went over the wire, stamped ``epoch_s`` (wall, Unix seconds)."""
+        if self._fh.closed:
+            raise LogError(f"{self.path.name}: written after close")
+        self._pending.append(struct.pack(">Q", int(epoch_s * 1e6)) + bytes(frame))
+
     def flush(self) -> None:
         if self._pending:
             data, self._pending = b"".join(self._pending), []
