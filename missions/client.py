@@ -428,14 +428,17 @@ class MissionClient:
         if not self._members:
             self._reason = self._connect_failure(timeout)
         self._log(f"connected: {self._members}")
+        for problem in self.link.configure(tuple(range(self.link.n))):  # the lost ones stream too
+            self._log(f"warning: {problem}")
+        answers = (self.link.read_params_of(tuple(self._members), VEHICLE_PARAMS) if self.plan.read_params
+                   else {})
         for i in list(self._members):
-            self._set_vehicle_params(i)
+            self._set_vehicle_params(i, answers.get(i, {}))
 
-    def _set_vehicle_params(self, i: int) -> None:
-        """Read vehicle ``i``'s VEHICLE_PARAMS, lay the mission's overrides over them and build its
-        controller; a vehicle that does not answer flies the defaults (warned), one whose values are
+    def _set_vehicle_params(self, i: int, answered: Mapping[str, float]) -> None:
+        """Lay the mission's overrides over vehicle ``i``'s answers to VEHICLE_PARAMS and build its
+        controller; a vehicle that did not answer flies the defaults (warned), one whose values are
         out of range is dropped."""
-        answered = self.link.read_params(i, VEHICLE_PARAMS) if self.plan.read_params else {}
         missing = [n for n in VEHICLE_PARAMS if n not in answered and n not in self.plan.vehicle_params]
         if self.plan.read_params and missing:
             self._log(f"warning: vehicle {i} did not answer {len(missing)} of {len(VEHICLE_PARAMS)} "
@@ -454,8 +457,9 @@ class MissionClient:
                       "vehicle" if name in answered else "default")
             record[name] = VehicleParam(flown[name], source)
         self._params[i] = record
-        changed = {n: v.value for n, v in record.items() if v.source != "default"
-                   and default_vehicle_params(self.plan).get(n) != v.value}
+        defaults = default_vehicle_params(self.plan)
+        changed = {n: v.value for n, v in record.items() if v.source != "default"  # REAL32 on the wire
+                   and not math.isclose(defaults.get(n, math.nan), v.value, rel_tol=1e-6, abs_tol=1e-9)}
         if changed:
             self._log(f"vehicle {i} parameters other than the defaults: "
                       + ", ".join(f"{n}={v:g}" for n, v in changed.items()))
@@ -595,8 +599,11 @@ class MissionClient:
             return
         fld = self._field()
         off = np.asarray(self.plan.guidance.offset_enu, dtype=float)
-        x = np.stack([self._enu(t.position_ned_m) for t in tels]) - off
         vel = np.stack([self._enu(t.velocity_ned_m_s) for t in tels])
+        # each position brought to now along its velocity: over MAVLink a position is up to a stream
+        # period (and the read order) old, in-process it is of this instant (age 0)
+        age = np.array([[max(0.0, now - t.time_s)] for t in tels])
+        x = np.stack([self._enu(t.position_ned_m) for t in tels]) - off + age * vel
         idx = np.asarray(members)
         tau = self._tau[idx]
         subs = 0

@@ -22,6 +22,7 @@ from autopilot import LocalTangentPlane
 from autopilot.modes import LandedState, Mode, Result, VtolState
 from missions.link import InProcessLink, Link, LinkAck, LinkError, MavlinkLink, Telemetry, px4_api_port
 from missions.link.base import LinkObserver
+from missions.link.mavlink import CLIENT_STREAM_RATES
 from sim.server import ServerConfig, SimServer
 from sim.world import Placement, World, WorldConfig
 
@@ -86,8 +87,10 @@ class Served:
                  speed: float = 1.0, **link_kw: Any) -> None:
         n = len(placements)
         base = free_port_block(2 * n)
+        # LOCAL_POSITION_NED kept on (the client's link turns it off): the tests compare PX4's frames
+        rates = {**CLIENT_STREAM_RATES, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0}
         self.link = RecordingLink(n, ports=tuple(range(base, base + n)), origin=origin, time_scale=speed,
-                                  **link_kw)
+                                  stream_rates=rates, **link_kw)
         try:
             self.srv = SimServer(ServerConfig(world=WorldConfig(placements=placements), port=base,
                                               local_port=base + n, speed=speed, gcs=False))  # API link only
@@ -215,9 +218,10 @@ def test_one_vehicle_stale_the_other_fresh(clock: FakeClock, served: Any) -> Non
     for _ in range(30):  # 0.6 s of world and link time: only vehicle 0's endpoint keeps serving
         s.step(0.02, only=(0,))
         s.link.advance(0.02)
-    # the link's clock is the vehicles' (0.6 s of stamps), run on at their rate while the link waits,
-    # so it is ahead of the last stamp by at most the last wait
-    assert 0.6 - 1e-9 <= s.link.time_s - t0 <= 0.62 + 1e-9
+    # the link's clock is the vehicles' (0.6 s of stamps), run on at their rate while the link waits:
+    # ahead of the last stamp by the last wait (0.02 s) and the few world steps (8.3 ms each) by which
+    # the two vehicles' first stamps were read apart (their offsets are set from those instants)
+    assert 0.6 - 1e-9 <= s.link.time_s - t0 <= 0.6 + 0.02 + 3 * 0.0084
     assert s.link.fresh() == (0,) and s.link.is_stale(1)
 
 
@@ -326,7 +330,8 @@ def test_command_times_out_with_result_none(fake_on_clock: Any) -> None:
     # 2 tries × 0.15 s on the link's clock; each try ends at the first pass of the loop past its
     # deadline, which comes at most one wake-up latency late
     assert "2 tries" in ack.reason and 0.30 - 1e-9 <= took <= 0.30 + 2 * LOAD_S + 1e-9
-    longs = [m for _, m in v.of("COMMAND_LONG")]
+    # (the stream rates asked for at first contact, SET_MESSAGE_INTERVAL, aside)
+    longs = [m for _, m in v.of("COMMAND_LONG") if m.command != mavlink.MAV_CMD_SET_MESSAGE_INTERVAL]
     assert [m.command for m in longs] == [400, 400] and [m.confirmation for m in longs] == [0, 1]
     assert (longs[0].target_system, longs[0].target_component, longs[0].param1) == (1, 1, 1.0)
     # no position heard: a takeoff cannot be given an AMSL altitude, so it is not even sent

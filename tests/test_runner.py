@@ -13,12 +13,14 @@ from pathlib import Path
 import pytest
 from helpers import replace_once
 from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import AirframeParams, LateralParams
 from missions.client import VEHICLE_PARAMS, Stage
 from missions.config.flight import load_flight, resolve_mission
 from missions.config.kinds import FieldKind
 from missions.link import InProcessLink
+from missions.link.mavlink import CLIENT_STREAM_RATES
 from missions.logs import CSV_COLUMNS, SUMMARY_KEYS, RunStatus
 from missions.runner import Progress, Runner, RunnerError, fly, make_link, parse_endpoint
 
@@ -262,8 +264,8 @@ def test_same_command_over_mavlink_to_dngvf_sim(tmp_path: Path) -> None:
     assert len(began) == 1
     assert all(b - a >= 0.2 - 1e-3 for a, b in itertools.pairwise(t)) and len(t) <= 20 * 5
     assert t[0] >= began[0] + 0.2 - 0.006 and t[-1] >= began[0] + 20.0 - 0.006
-    # the tlog is the wire: vehicle 1's own frames at their own rate (GLOBAL_POSITION_INT at the
-    # endpoint's 50 Hz of its time, counted on its own stamps) and the setpoints the client sent
+    # the tlog is the wire: vehicle 1's own frames at their own rate (GLOBAL_POSITION_INT at the 20 Hz
+    # of its time the link asked for at connect, counted on its own stamps) and the setpoints sent
     assert s["tlog"].startswith("raw")
     mlog = mavutil.mavlink_connection(str(out / "vehicle1.tlog"))
     stamps, setpoints = [], 0
@@ -272,8 +274,10 @@ def test_same_command_over_mavlink_to_dngvf_sim(tmp_path: Path) -> None:
             stamps.append(msg.time_boot_ms / 1000.0)
         elif msg.get_type() == "SET_ATTITUDE_TARGET" and msg.get_srcSystem() == 245:
             setpoints += 1
-    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
-    assert rate == pytest.approx(50.0, rel=0.02)  # a 20 ms period in whole ms: 49.0-51.0 Hz
+    asked = CLIENT_STREAM_RATES[mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT]
+    later = [t for t in stamps if t >= stamps[0] + 5.0]  # the endpoint's own 50 Hz until connect
+    rate = (len(later) - 1) / (later[-1] - later[0])
+    assert rate == pytest.approx(asked, rel=0.02)  # whole-ms stamps and the endpoint's 1-ms step
     # the 20-Hz stream through the 20-s formation phase: 400 sends; one due while the client was busy
     # is not made up in a burst, so a loaded machine loses a few (10 % is 4 x PX4's 2-Hz minimum margin)
     assert setpoints >= 0.9 * 20 * 20
@@ -341,3 +345,36 @@ def test_endpoint_ports_are_port_plus_i_for_any_team_size(tmp_path: Path) -> Non
         assert east == pytest.approx([10.0 * i for i in range(12)], abs=0.5)  # each its own vehicle
     finally:
         link.close()
+
+
+@pytest.mark.slow
+def test_a_simulator_slower_than_asked_is_flown_on_its_own_clock(tmp_path: Path) -> None:
+    """`dngvf sim` asked for 100x reaches ~13x here (8 vehicles; less on a loaded machine): the link
+    keeps the vehicles' time, so the flight is the one flown at a speed it does reach (4x), and its
+    surface error is the in-process one. On wall time x 100, τ would run 7x ahead of the aircraft.
+
+    Measured (8 vehicles, 70 s of formation, window 50-70 s): in-process avg‖e_s‖ 4.39 m, avg|e_c1|
+    1.79; over MAVLink at 4x 4.50 / 2.20, at 100x asked (13x reached) 4.43 / 2.13. Tolerances: 10 %
+    between the two MAVLink runs (both errors) and for e_s against in-process; e_c1 is not held to
+    in-process: it differs by ~20 % over MAVLink at every speed (the transport's latency in the
+    loop, not the clock), as much as a 1 m/s breeze moves it in-process (1.99-3.55, above)."""
+    from mavlink_helpers import dngvf_sim, free_port_block
+
+    m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(duration_s=70.0)
+    inproc = fly(m, tmp_path / "inproc").summary
+    runs = {}
+    for speed in (4.0, 100.0):
+        base = free_port_block(16)
+        # COM_OF_LOSS_T: the firmware's offboard timeout runs on its time, so at 4-13x a loaded
+        # machine's 0.2 s stall would be 1-3 s of it; 5 s keeps a hiccup from failing the flight
+        with dngvf_sim(8, base, speed, params={"COM_OF_LOSS_T": 5.0}):
+            runs[speed] = fly(m, tmp_path / f"udp{speed:g}", endpoint=f"udp://127.0.0.1:{base}").summary
+    for s in runs.values():
+        assert s["status"] == "complete" and s["dropped"] == []
+    fast, slow = runs[100.0], runs[4.0]
+    assert fast["real_time_factor"] < 50.0  # it really could not keep 100x
+    for key in ("avg_es", "avg_ec1"):
+        assert fast["metrics"][key] == pytest.approx(slow["metrics"][key], rel=0.10), key
+    assert fast["metrics"]["avg_es"] == pytest.approx(inproc["metrics"]["avg_es"], rel=0.10)
+    # the formation phase is 70 s of the vehicles' time in each, whatever the wall took
+    assert fast["formation_time_s"] == pytest.approx(70.0, abs=0.5)

@@ -43,6 +43,9 @@ from missions.runner import Terminated, endpoint_ports, fly, make_link, parse_en
 
 FIELDS = (FieldKind.GVF, FieldKind.DNGVF)
 RESET_TIMEOUT_S = 600.0  # --reset-timeout: wall seconds for a PX4 SITL restart (or a landing) to be done
+# PX4 SITL sends HEARTBEAT ≈ 0.3 s and positions ≈ 2.6 s after it starts (measured, 1x; 8 instances on
+# 2 cores: all 8 within 4 s): the wait is announced only when it lasts longer than a start-up
+TELL_AFTER_S = 10.0
 
 
 class VehiclesNotReset(RuntimeError):
@@ -68,8 +71,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="fly over MAVLink, udp://HOST:PORT with vehicle i on PORT + i (PX4 SITL, dngvf sim): "
                    "the fields fly one after the other on the same vehicles, each flight once they are "
                    "all disarmed on the ground (restart PX4 SITL between them)")
-    p.add_argument("--time-scale", type=float, default=1.0, metavar="X",
-                   help="with --endpoint: the simulator's speed factor (dngvf sim --speed); 1 for PX4")
     p.add_argument("--connect-timeout", type=float, metavar="S",
                    help="with --endpoint: seconds (link time) to wait for every vehicle's first HEARTBEAT "
                    "and position in a flight (default 30)")
@@ -95,13 +96,14 @@ def _ready(link: Link, i: int) -> bool:
             and t.landed_state is LandedState.ON_GROUND)
 
 
-def wait_for_reset(mission: FlightMission, endpoint: str, *, time_scale: float = 1.0,
-                   timeout_s: float = RESET_TIMEOUT_S, poll_s: float = 0.5, quiet: bool = False) -> float:
+def wait_for_reset(mission: FlightMission, endpoint: str, *, timeout_s: float = RESET_TIMEOUT_S,
+                   poll_s: float = 0.5) -> float:
     """Wait until every one of ``mission``'s vehicles at ``endpoint`` is heard disarmed and on the
     ground (a fresh PX4 SITL, or a vehicle landed and disarmed), for at most ``timeout_s`` wall seconds;
-    the wall seconds waited. Says once on stderr what it waits for when that is not so at once.
+    the wall seconds waited. Says on stderr what it waits for when that is not so within
+    :data:`TELL_AFTER_S` (also with ``--quiet``: the user may have to act), and how long it took.
     Raises :class:`VehiclesNotReset` naming the vehicles that were not (ports released either way)."""
-    link = make_link(mission, endpoint, time_scale=time_scale)
+    link = make_link(mission, endpoint)
     try:
         t0 = time.monotonic()
         told = False
@@ -109,30 +111,34 @@ def wait_for_reset(mission: FlightMission, endpoint: str, *, time_scale: float =
             waiting = [i for i in range(link.n) if not _ready(link, i)]
             waited = time.monotonic() - t0
             if not waiting:
+                if told:
+                    print(f"all {link.n} vehicles disarmed on the ground after {waited:.0f} s",
+                          file=sys.stderr)
                 return waited
             if waited >= timeout_s:
                 raise VehiclesNotReset(
                     f"vehicles {waiting} on {link.describe()} were not heard disarmed on the ground within "
-                    f"{timeout_s:g} s: each flight must start as the first did (PX4 SITL: restart it, "
-                    f"start.sh {link.n}; real vehicles: land and disarm them)")
-            if not told and waited >= 2.0 and not quiet:
-                print(f"waiting for vehicles {waiting} on {link.describe()} to be disarmed on the ground "
-                      f"(up to {timeout_s:g} s; PX4 SITL: restart it, start.sh {link.n})", file=sys.stderr)
+                    f"{timeout_s:g} s; each flight starts from the ground (PX4 SITL: start it, or restart "
+                    f"it, start.sh {link.n}; real vehicles: land and disarm them)")
+            if not told and waited >= TELL_AFTER_S:
+                print(f"waiting up to {timeout_s:g} s for vehicles {waiting} on {link.describe()} to be "
+                      f"heard disarmed on the ground (each flight starts from the ground: restart PX4 "
+                      f"SITL, start.sh {link.n}, or land and disarm the vehicles)", file=sys.stderr)
                 told = True
-            link.advance(poll_s * time_scale)  # link time: poll_s of wall time
+            link.advance(poll_s)  # link time: the vehicles' (poll_s / their speed of wall time)
     finally:
         link.close()
 
 
-def fly_over_endpoint(mission: FlightMission, out: Path, endpoint: str, *, time_scale: float = 1.0,
+def fly_over_endpoint(mission: FlightMission, out: Path, endpoint: str, *,
                       connect_timeout_s: float | None = None, reset_timeout_s: float = RESET_TIMEOUT_S,
                       quiet: bool = False) -> dict[str, Any]:
     """One field's flight into ``out`` against ``endpoint``, once its vehicles are reset
     (:func:`wait_for_reset`); its summary."""
-    wait_for_reset(mission, endpoint, time_scale=time_scale, timeout_s=reset_timeout_s, quiet=quiet)
+    wait_for_reset(mission, endpoint, timeout_s=reset_timeout_s)
     progress = FlightBar(mission.field.value, quiet=quiet)
     try:
-        return fly(mission, out, endpoint=endpoint, time_scale=time_scale, progress=progress,
+        return fly(mission, out, endpoint=endpoint, progress=progress,
                    connect_timeout_s=connect_timeout_s).summary
     finally:
         progress.close()
@@ -144,11 +150,15 @@ def compare_fields(out: Path, dirs: list[Path]) -> None:
     compare(dirs, plots=out / "plots", json_path=out / "comparison.json")
 
 
+def unflown(summaries: list[dict[str, Any]], dirs: list[Path]) -> list[Path]:
+    """The run directories whose flight never reached the formation phase (nothing to compare)."""
+    return [d for s, d in zip(summaries, dirs, strict=True) if s.get("formation_start_s") is None]
+
+
 def check_endpoint(args: argparse.Namespace, mission: FlightMission) -> None:
     """``--endpoint`` and its companions, refused (one ``CommandLineError``) before anything flies."""
     if args.endpoint is None:
-        for flag, value, default in (("--time-scale", args.time_scale, 1.0),
-                                     ("--connect-timeout", args.connect_timeout, None),
+        for flag, value, default in (("--connect-timeout", args.connect_timeout, None),
                                      ("--reset-timeout", args.reset_timeout, RESET_TIMEOUT_S)):
             if value != default:
                 raise CommandLineError(f"{flag} applies with --endpoint only")
@@ -165,9 +175,8 @@ def check_endpoint(args: argparse.Namespace, mission: FlightMission) -> None:
     if args.jobs is not None and args.jobs != 1:
         raise CommandLineError(f"--endpoint flies the fields one after the other on the same vehicles: "
                                f"--jobs must be 1, got {args.jobs}")
-    for flag, value in (("--time-scale", args.time_scale), ("--reset-timeout", args.reset_timeout)):
-        if not is_positive_number(value):
-            raise CommandLineError(f"{flag} must be > 0, got {value}")
+    if not is_positive_number(args.reset_timeout):
+        raise CommandLineError(f"--reset-timeout must be > 0, got {args.reset_timeout}")
     if args.connect_timeout is not None and not is_positive_number(args.connect_timeout):
         raise CommandLineError(f"--connect-timeout must be > 0, got {args.connect_timeout}")
 
@@ -208,8 +217,7 @@ def _fly_in_turn(args: argparse.Namespace, missions: list[FlightMission],
             print(f"{missions[k - 1].field.value.upper()} flown ({summaries[-1].get('status')}); "
                   f"{m.field.value.upper()} next, on vehicles reset as for the first", file=sys.stderr)
         try:
-            summaries.append(fly_over_endpoint(m, d, args.endpoint, time_scale=args.time_scale,
-                                               connect_timeout_s=args.connect_timeout,
+            summaries.append(fly_over_endpoint(m, d, args.endpoint, connect_timeout_s=args.connect_timeout,
                                                reset_timeout_s=args.reset_timeout, quiet=args.quiet))
         except VehiclesNotReset as exc:
             print(f"dngvf paper: {m.field.value.upper()} not flown: {exc}", file=sys.stderr)
@@ -237,6 +245,10 @@ def run_paper(args: argparse.Namespace) -> int:
                 summaries = _fly_in_turn(args, missions, dirs)
                 if any(s.get("status") == "not flown" for s in summaries):
                     return INCOMPLETE  # no comparison without both flights
+                if none := unflown(summaries, dirs):
+                    print(f"dngvf paper: no comparison: {', '.join(map(str, none))} never reached the "
+                          "formation phase (events.log says why)", file=sys.stderr)
+                    return INCOMPLETE
             elif jobs == 1:  # an interruption stops here: the next flight is not started
                 summaries = [_fly(m, d, args.quiet) for m, d in zip(missions, dirs, strict=True)]
             else:

@@ -245,6 +245,17 @@ class Link(ABC):
     def _read_params(self, i: int, names: tuple[str, ...]) -> dict[str, float]:
         return {}  # a link without parameters: every name unanswered
 
+    def read_params_of(self, vehicles: Sequence[int], names: Sequence[str]) -> dict[int, dict[str, float]]:
+        """:meth:`read_params` for several vehicles (over MAVLink all at once, not one after another)."""
+        return {i: self.read_params(i, names) for i in vehicles}
+
+    def configure(self, vehicles: Sequence[int]) -> list[str]:
+        """Ask ``vehicles`` for the telemetry this link needs, at the rates it needs (over MAVLink:
+        SET_MESSAGE_INTERVAL); what could not be set, one line each (nothing in-process)."""
+        for i in vehicles:
+            self._check(i)
+        return []
+
     def status_texts(self, i: int) -> list[tuple[float, int, str]]:
         """The STATUSTEXTs vehicle ``i`` sent since the last call: (link time, MAV_SEVERITY, text)."""
         self._check(i)

@@ -6,8 +6,11 @@ vehicles' time and the wall's part, and guidance integrated on wall time runs ah
 :class:`VehicleClock` keeps the link's time on the vehicles' time instead:
 
 * vehicle ``i``'s stamps are mapped onto link time by an offset fixed when it is first heard (each
-  vehicle booted at its own instant), and set again when its stamps jump back by more than
-  ``resync_s`` (a reboot);
+  vehicle booted at its own instant): its first stamp is the link time of that wall instant. The
+  vehicles first heard before the rate was measured had that instant guessed at ``initial_rate``;
+  their offsets are set again once, from the measured rate, so that a wrong guess leaves no vehicle
+  looking older than another. An offset is also set again when the vehicle's stamps jump back by
+  more than ``resync_s`` (a reboot);
 * between stamps the clock runs at the vehicles' measured rate (vehicle seconds per wall second,
   the median over the vehicles of ``Δtime_boot / Δwall`` over ``rate_window_s`` of wall time), so it
   keeps running when every vehicle falls silent — staleness and timeouts still fire;
@@ -60,6 +63,10 @@ class VehicleClock:
         self._last_boot: list[float | None] = [None] * n
         self._window_start: list[tuple[float, float] | None] = [None] * n  # (boot s, wall s)
         self._rates: list[tuple[float, float] | None] = [None] * n  # (rate, wall s measured)
+        self._first: list[tuple[float, float] | None] = [None] * n  # (boot s, wall s) when first heard
+        self._last_wall: list[float] = [0.0] * n
+        self._start: tuple[float, float] | None = None  # (link s, wall s) of the first stamp heard
+        self._aligned = False
         self.resyncs = 0  # offsets set again after a vehicle's clock jumped back
 
     @property
@@ -93,8 +100,14 @@ class VehicleClock:
                 self.resyncs += 1
             off = self._offset[i] = self.now() - boot_s  # first heard, or rebooted: it is "now"
             self._window_start[i] = (boot_s, w)
+            self._first[i] = (boot_s, w)
+            if self._start is None:
+                self._start = (off + boot_s, w)
         self._last_boot[i] = boot_s
+        self._last_wall[i] = w
         self._measure(i, boot_s, w)
+        off = self._offset[i]
+        assert off is not None
         t = boot_s + off
         if t >= self._anchor_t:
             self._anchor_t, self._anchor_w = t, w
@@ -113,3 +126,22 @@ class VehicleClock:
         rate = statistics.median(recent) if recent else self._rate
         if rate > 0:  # a vehicle paused for a whole window says nothing of how fast the others run
             self._rate = rate
+            if not self._aligned:
+                self._aligned = True
+                self._align()
+
+    def _align(self) -> None:
+        """Offsets of the vehicles heard so far from the measured rate: vehicle i's first stamp is the
+        link time of its first wall instant, ``t_start + (w_i − w_start) · rate``."""
+        assert self._start is not None
+        t0, w0 = self._start
+        fresh = -math.inf
+        for i, first in enumerate(self._first):
+            last = self._last_boot[i]
+            if first is None or last is None:
+                continue
+            off = t0 + (first[1] - w0) * self._rate - first[0]
+            self._offset[i] = off
+            if last + off > fresh:
+                fresh, self._anchor_w = last + off, self._last_wall[i]
+        self._anchor_t = fresh

@@ -14,7 +14,7 @@ import math
 import select
 import socket
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -36,6 +36,24 @@ from missions.link.base import (
 from missions.link.clock import VehicleClock
 
 __all__ = ["MavlinkLink"]
+
+# The telemetry the link uses, at the rates it needs (Hz of the vehicle's time), asked for on the API
+# link at connect: PX4's onboard streams (and ``dngvf sim``'s) send ~330 messages per vehicle-second,
+# which at 8 vehicles and 10x is more than the client can parse in time; the rest is turned off on
+# this link only (a ground station's link keeps its own streams).
+CLIENT_STREAM_RATES: dict[int, float] = {
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 20.0,  # positions: 4 per guidance tick
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: 20.0,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: 10.0,  # airspeed
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 2.0,  # pre-arm verdict
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.0,  # 0: off
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.0,  # each PX4 has its own origin: unused
+    mavlink.MAVLINK_MSG_ID_ALTITUDE: 0.0,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 0.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.0,
+    mavlink.MAVLINK_MSG_ID_TIMESYNC: 0.0,  # the vehicles' stamps keep the clock
+}
 
 _SIM_TO_PX4_CMD = {Mode.HOLD: Px4Mode.AUTO_LOITER, Mode.OFFBOARD: Px4Mode.OFFBOARD,
                    Mode.RTL: Px4Mode.AUTO_RTL, Mode.LAND: Px4Mode.AUTO_LAND}
@@ -91,7 +109,8 @@ class MavlinkLink(Link):
                  origin: tuple[float, float, float] = PX4_SITL_HOME, time_scale: float = 1.0,
                  stream_hz: float = 20.0, stale_after_s: float = 1.0, command_timeout_s: float = 0.5,
                  command_retries: int = 3, system_id: int = 245, component_id: int = 191,
-                 signing_key: bytes | None = None) -> None:
+                 signing_key: bytes | None = None,
+                 stream_rates: dict[int, float] | None = None) -> None:
         super().__init__(n, stream_hz=stream_hz, stale_after_s=stale_after_s)
         if ports is None and n > PX4_DISTINCT_API_PORTS:
             raise LinkError(
@@ -117,6 +136,11 @@ class MavlinkLink(Link):
         self._timeout = float(command_timeout_s)
         self._retries = max(1, int(command_retries))
         self._own = (system_id, component_id)
+        rates = dict(CLIENT_STREAM_RATES if stream_rates is None else stream_rates)
+        for mid, hz in rates.items():
+            if not isinstance(mid, int) or not (hz == 0 or is_positive_number(hz)):
+                raise LinkError(f"stream_rates: {{message id: Hz >= 0}}, got {mid!r}: {hz!r}")
+        self._rates = rates
         self._hb_next = 0.0
         self._peers: list[_Peer] = []
         try:
@@ -158,6 +182,11 @@ class MavlinkLink(Link):
         whichever comes first (at least one pass)."""
         fds = list(self._by_fd)
         while True:
+            # what has arrived is read before the clock is judged: after a stall of this process the
+            # clock has run on, and the messages waiting in the sockets are as fresh as it is
+            ready, _, _ = select.select(fds, [], [], 0)
+            for fd in ready:
+                self._read(self._by_fd[fd])
             now = time.monotonic()
             t = self.time_s
             self._stream(t)
@@ -188,9 +217,6 @@ class MavlinkLink(Link):
 
     def pump(self) -> None:
         """Read whatever is waiting (non-blocking) and keep the streams alive."""
-        ready, _, _ = select.select(list(self._by_fd), [], [], 0)  # _pump reads only before its end
-        for fd in ready:
-            self._read(self._by_fd[fd])
         self._pump(wall_end=time.monotonic())
 
     def _read(self, p: _Peer) -> None:
@@ -213,7 +239,10 @@ class MavlinkLink(Link):
                     self._wire(p.index, m.get_msgbuf(), False)
                 if m.get_srcSystem() != p.sysid or m.get_srcComponent() != 1:
                     continue
+                first = p.addr is None
                 p.addr = (addr[0], addr[1])
+                if first:  # at once, before its full-rate streams pile up unread (configure() checks)
+                    self._ask_streams(p, 0, self._rates)
                 self._handle_message(p, m)
 
     def _handle_message(self, p: _Peer, m: mavlink.MAVLink_message) -> None:
@@ -293,22 +322,82 @@ class MavlinkLink(Link):
         return texts
 
     def _read_params(self, i: int, names: tuple[str, ...]) -> dict[str, float]:
-        """PARAM_REQUEST_READ by name for every name not yet answered, ``command_retries`` rounds of
-        ``command_timeout_s`` (wall) each; PX4 does not answer a name it does not have."""
-        p = self._peers[i]
-        if p.addr is None:
-            return {}
+        return self.read_params_of((i,), names)[i]
+
+    def read_params_of(self, vehicles: Sequence[int], names: Sequence[str]) -> dict[int, dict[str, float]]:
+        """PARAM_REQUEST_READ by name to every vehicle at once, ``command_retries`` rounds of
+        ``command_timeout_s`` (wall) for the names not yet answered; PX4 does not answer a name it
+        does not have."""
+        names = tuple(names)
         for name in names:
-            p.params.pop(name, None)  # only an answer to this request counts
+            if not isinstance(name, str) or not 0 < len(name) <= 16:
+                raise LinkError(f"a PX4 parameter name is a string of 1 to 16 characters, got {name!r}")
+        peers = [self._peers[self._check(i)] for i in vehicles]
+        peers = [p for p in peers if p.addr is not None]
+        for p in peers:
+            for name in names:
+                p.params.pop(name, None)  # only an answer to this request counts
+
+        def done() -> bool:
+            return all(n in p.params for p in peers for n in names)
+
         for _ in range(self._retries):
-            missing = [n for n in names if n not in p.params]
-            if not missing:
+            if done():
                 break
-            for name in missing:
-                self._send(i, p.mav.param_request_read_encode(p.sysid, 1, name.encode(), -1))
-            self._pump(wall_end=time.monotonic() + self._timeout,
-                       done=lambda: all(n in p.params for n in names))
-        return {n: p.params[n] for n in names if n in p.params}
+            for p in peers:
+                for name in names:
+                    if name not in p.params:
+                        self._send(p.index, p.mav.param_request_read_encode(p.sysid, 1, name.encode(), -1))
+            self._pump(wall_end=time.monotonic() + self._timeout, done=done)
+        out: dict[int, dict[str, float]] = {i: {} for i in vehicles}
+        for p in peers:
+            out[p.index] = {n: p.params[n] for n in names if n in p.params}
+        return out
+
+    def _ask_streams(self, p: _Peer, attempt: int, rates: dict[int, float]) -> None:
+        for mid, hz in rates.items():
+            self._send(p.index, p.mav.command_long_encode(
+                p.sysid, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, attempt, float(mid),
+                1e6 / hz if hz > 0 else -1.0, 0, 0, 0, 0, 0))
+
+    def configure(self, vehicles: Sequence[int]) -> list[str]:
+        """SET_MESSAGE_INTERVAL for every stream of ``stream_rates`` (0 Hz: off), to every vehicle at
+        once, the unacknowledged ones again up to ``command_retries`` times."""
+        cmd = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+        peers = [self._peers[self._check(i)] for i in vehicles]
+        peers = [p for p in peers if p.addr is not None]
+        want = {p.index: dict(self._rates) for p in peers}
+        got: dict[int, dict[int, int]] = {p.index: {} for p in peers}
+        for p in peers:
+            p.acks = [a for a in p.acks if a[0] != cmd]
+        for attempt in range(self._retries):
+            order: dict[int, list[int]] = {}
+            for p in peers:
+                order[p.index] = [m for m in want[p.index] if m not in got[p.index]]
+                self._ask_streams(p, attempt, {m: want[p.index][m] for m in order[p.index]})
+
+            def done(order: dict[int, list[int]] = order) -> bool:
+                return all(sum(a[0] == cmd for a in self._peers[i].acks) >= len(ms)
+                           for i, ms in order.items())
+
+            self._pump(wall_end=time.monotonic() + self._timeout, done=done)
+            for i, ms in order.items():
+                # ACKs carry no message id: they answer the requests in the order sent (UDP to one
+                # port keeps it on a host; across a radio a reordered answer only mislabels a result)
+                acks = [a[1] for a in self._peers[i].acks if a[0] == cmd]
+                self._peers[i].acks = [a for a in self._peers[i].acks if a[0] != cmd]
+                for mid, res in zip(ms, acks, strict=False):
+                    got[i][mid] = res
+            if all(len(got[i]) == len(want[i]) for i in got):
+                break
+        problems = []
+        for p in peers:
+            bad = {mid: r for mid, r in got[p.index].items() if r != mavlink.MAV_RESULT_ACCEPTED}
+            lost = [mid for mid in want[p.index] if mid not in got[p.index]]
+            if bad or lost:
+                problems.append(f"vehicle {p.index}: stream rates not set (message ids refused: "
+                                f"{sorted(bad)}, unanswered: {sorted(lost)})")
+        return problems
 
     # --------------------------------------------------------------- send
     def _send(self, i: int, msg: mavlink.MAVLink_message) -> bool:
