@@ -47,7 +47,8 @@ class FwAirspeedParams:
     def __post_init__(self) -> None:
         _check(self, {f.name: _POS for f in fields(self)})
         o = type(self).__name__
-        ordered(o, "fw_airspd_stall", self.fw_airspd_stall, "fw_airspd_min", self.fw_airspd_min, strict=True)
+        # PX4's check is STALL <= MIN (its SIH standard VTOL ships both at 7 m/s)
+        ordered(o, "fw_airspd_stall", self.fw_airspd_stall, "fw_airspd_min", self.fw_airspd_min)
         ordered(o, "fw_airspd_min", self.fw_airspd_min, "fw_airspd_trim", self.fw_airspd_trim)
         ordered(o, "fw_airspd_trim", self.fw_airspd_trim, "fw_airspd_max", self.fw_airspd_max)
 

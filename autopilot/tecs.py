@@ -74,7 +74,8 @@ class Tecs:
         self.params = p = checked_params(params, TecsParams)
         a = p.airspeed
         self._v_stall, self._v_min, self._v_max = a.fw_airspd_stall, a.fw_airspd_min, a.fw_airspd_max
-        self._us_span = 0.5 * (self._v_min - self._v_stall)  # underspeed ramp width [m/s]
+        # underspeed ramp width [m/s]; with STALL = MIN (PX4 allows it) the ramp is a step at MIN
+        self._us_span = 0.5 * (self._v_min - self._v_stall)
         self._ste_max = p.fw_t_clmb_max * G  # [m²/s³] total energy rate at FW_THR_MAX
         self._ste_min = -p.fw_t_sink_min * G  # [m²/s³] total energy rate at FW_THR_MIN
         self._ste_to_thr = 1.0 / (self._ste_max - self._ste_min)
@@ -136,7 +137,10 @@ class Tecs:
         tas_div = max(tas, _MIN_TAS)
 
         # 2. underspeed
-        r_us = min(1.0, max(0.0, (self._v_min - tas) / self._us_span))
+        if self._us_span > 0:
+            r_us = min(1.0, max(0.0, (self._v_min - tas) / self._us_span))
+        else:
+            r_us = 1.0 if tas < self._v_min else 0.0
         v_sp = min(self._v_max, max(self._v_min, v_sp))
         v_sp = r_us * self._v_min + (1.0 - r_us) * v_sp
 

@@ -191,14 +191,15 @@ def trial(speed: float, window_s: float, profile: bool = False) -> Trial:
     rates = StreamRates()
     placements = tuple(Placement(east_m=200.0 * i, alt_agl_m=100.0, airspeed_m_s=15.0, pitch_deg=3.4)
                        for i in range(N))
+    # the API link alone (no GCS link): the figures stay those of the link the client flies
     cfg = ServerConfig(world=WorldConfig(placements=placements), port=base, local_port=base + N,
-                       speed=speed, rates=rates)
+                       speed=speed, rates=rates, gcs=False)
     sim_window = max(window_s * speed, 10.0)
     wall_window = sim_window / speed
     probe = _Probe(speed, N)
     ctx = mp.get_context("spawn")
     stop, ready, out = ctx.Event(), ctx.Event(), ctx.Queue()
-    link = BenchLink(N, probe, ports=tuple(range(base, base + N)), time_scale=speed,
+    link = BenchLink(N, probe, ports=tuple(range(base, base + N)), time_scale=speed, stream_rates={},
                      command_timeout_s=0.5)
     child = ctx.Process(target=_serve, args=(cfg, stop, ready, out, wall_window + 60.0, profile),
                         daemon=True)

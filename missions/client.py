@@ -457,6 +457,12 @@ class MissionClient:
                       "vehicle" if name in answered else "default")
             record[name] = VehicleParam(flown[name], source)
         self._params[i] = record
+        vmax = record["FW_AIRSPD_MAX"].value
+        if vmax < self.plan.guidance.vc:
+            self._log(f"warning: vehicle {i} flies at most FW_AIRSPD_MAX = {vmax:g} m/s, below the field's "
+                      f"v_c = {self.plan.guidance.vc:g} m/s: it cannot keep its place in the formation in "
+                      f"still air (set guidance.vc to about its FW_AIRSPD_TRIM, "
+                      f"{record['FW_AIRSPD_TRIM'].value:g} m/s)")
         defaults = default_vehicle_params(self.plan)
         changed = {n: v.value for n, v in record.items() if v.source != "default"  # REAL32 on the wire
                    and not math.isclose(defaults.get(n, math.nan), v.value, rel_tol=1e-6, abs_tol=1e-9)}

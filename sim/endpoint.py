@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import errno
 import math
-import operator
 import socket
 import struct
 import time
@@ -40,6 +39,7 @@ from typing import Any, Literal
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot import px4_values
 from autopilot.modes import MAV_TYPE_VTOL_STANDARD, Mode, Px4Mode, Result, VtolState, px4_mode_of, sim_mode_of
 from autopilot.validation import is_finite_number
 from autopilot.wire import MavlinkPeer, clamp_i16, clamp_i32, deg_e7
@@ -133,61 +133,57 @@ class StreamRates:
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One PX4-named parameter: where its value lives, its MAVLink type and, if writable, its range.
+    """One PX4-named parameter the endpoint serves: its MAVLink type and, if writable, its range.
 
-    ``group`` is the dotted path from the vehicle's :class:`~sim.vehicle.VehicleParams` to the
-    parameter set that holds it ("" for ``VehicleParams`` itself, ``"tecs.airspeed"`` for the
-    :class:`~autopilot.params.FwAirspeedParams` TECS flies with); the field is the PX4 name in lower
-    case (``autopilot.params``' naming rule). So the value served is read from the set the vehicle
-    flies with at that moment, never from a copy of the number. ``group=None``: not a parameter of
-    the vehicle's set (MAV_SYS_ID, the endpoint's system id). Only fields of ``VehicleParams`` itself
-    are writable (the airframe's sets are what the aircraft was measured with).
+    Its value is read, when asked for, from the parameter set the vehicle flies with at that moment
+    (:class:`~sim.vehicle.VehicleParams`, whose airframe sets are ``autopilot.AirframeParams``'):
+    the field named after it in lower case, as :func:`autopilot.px4_values` finds it (where sets
+    repeat a field, the first in field order: TECS's airspeeds before the attitude loop's), the
+    mapping the flight client applies the values it reads with. So no number is copied here.
+    MAV_SYS_ID is the endpoint's system id, COM_OBL_RC_ACT the failsafe action in PX4's numbering.
+    Only fields of ``VehicleParams`` itself are writable (the airframe's sets are what the aircraft
+    was measured with).
     """
 
     name: str
-    group: str | None
     lo: float = -math.inf  # range of a writable parameter (PARAM_SET and start-up values)
     hi: float = math.inf
     is_int: bool = False
     writable: bool = False
 
-    @property
-    def path(self) -> str | None:
-        """The dotted attribute path from ``VehicleParams`` (None for ``group=None``)."""
-        if self.group is None:
-            return None
-        return f"{self.group}.{self.name.lower()}" if self.group else self.name.lower()
-
 
 def _param_table() -> tuple[ParamSpec, ...]:
     return (
-        # the firmware's own: writable, within PX4's ranges
-        ParamSpec("MIS_TAKEOFF_ALT", "", 0.1, 1000.0, writable=True),
-        ParamSpec("COM_OF_LOSS_T", "", 0.05, 60.0, writable=True),
-        ParamSpec("COM_OBL_RC_ACT", "", 3, 5, is_int=True, writable=True),
-        ParamSpec("COM_DISARM_LAND", "", 0.1, 20.0, writable=True),
-        ParamSpec("NAV_LOITER_RAD", "", 25.0, 1000.0, writable=True),
-        ParamSpec("RTL_RETURN_ALT", "", 0.5, 1000.0, writable=True),
-        ParamSpec("MPC_LAND_SPEED", "", 0.2, 3.0, writable=True),
-        # the airframe's (autopilot.AirframeParams through VehicleParams): read-only
-        ParamSpec("FW_AIRSPD_TRIM", "tecs.airspeed"),
-        ParamSpec("FW_AIRSPD_MIN", "tecs.airspeed"),
-        ParamSpec("FW_AIRSPD_MAX", "tecs.airspeed"),
-        ParamSpec("FW_AIRSPD_STALL", "tecs.airspeed"),
-        ParamSpec("FW_THR_TRIM", "tecs"),
-        ParamSpec("FW_THR_MIN", "tecs"),
-        ParamSpec("FW_THR_MAX", "tecs"),
-        ParamSpec("FW_R_LIM", "lateral"),
-        ParamSpec("FW_PN_R_SLEW_MAX", "lateral"),
-        ParamSpec("FW_P_LIM_MIN", "tecs"),
-        ParamSpec("FW_P_LIM_MAX", "tecs"),
-        ParamSpec("FW_T_CLMB_MAX", "tecs"),
-        ParamSpec("FW_T_SINK_MIN", "tecs"),
-        ParamSpec("FW_T_SINK_MAX", "tecs"),
-        ParamSpec("FW_T_CLMB_R_SP", "tecs"),
-        ParamSpec("FW_T_SINK_R_SP", "tecs"),
-        ParamSpec("VT_ARSP_TRANS", "vtol"),
-        ParamSpec("MAV_SYS_ID", None, is_int=True),
+        # the firmware's own (VehicleParams' fields): writable, within PX4's ranges
+        ParamSpec("MIS_TAKEOFF_ALT", 0.1, 1000.0, writable=True),
+        ParamSpec("COM_OF_LOSS_T", 0.05, 60.0, writable=True),
+        ParamSpec("COM_OBL_RC_ACT", 3, 5, is_int=True, writable=True),
+        ParamSpec("COM_DISARM_LAND", 0.1, 20.0, writable=True),
+        ParamSpec("NAV_LOITER_RAD", 25.0, 1000.0, writable=True),
+        ParamSpec("RTL_RETURN_ALT", 0.5, 1000.0, writable=True),
+        ParamSpec("MPC_LAND_SPEED", 0.2, 3.0, writable=True),
+        # the airframe's (TECS's airspeeds, trims and limits, the roll law's limits) and the VTOL's:
+        # read-only; every one the flight client reads at connect (missions.client.VEHICLE_PARAMS)
+        ParamSpec("FW_AIRSPD_TRIM"),
+        ParamSpec("FW_AIRSPD_MIN"),
+        ParamSpec("FW_AIRSPD_MAX"),
+        ParamSpec("FW_AIRSPD_STALL"),
+        ParamSpec("FW_THR_TRIM"),
+        ParamSpec("FW_THR_MIN"),
+        ParamSpec("FW_THR_MAX"),
+        ParamSpec("FW_R_LIM"),
+        ParamSpec("FW_PN_R_SLEW_MAX"),
+        ParamSpec("FW_P_LIM_MIN"),
+        ParamSpec("FW_P_LIM_MAX"),
+        ParamSpec("FW_T_CLMB_MAX"),
+        ParamSpec("FW_T_SINK_MIN"),
+        ParamSpec("FW_T_SINK_MAX"),
+        ParamSpec("FW_T_CLMB_R_SP"),
+        ParamSpec("FW_T_SINK_R_SP"),
+        ParamSpec("FW_T_RLL2THR"),
+        ParamSpec("FW_T_VERT_ACC"),
+        ParamSpec("VT_ARSP_TRANS"),
+        ParamSpec("MAV_SYS_ID", is_int=True),
     )
 
 
@@ -392,8 +388,6 @@ class VehicleEndpoint:
         self._oneshots: list[str] = []
         self._params = {p.name: p for p in _param_table()}
         self._param_names = tuple(self._params)
-        self._param_get = {p.name: operator.attrgetter(p.path) for p in self._params.values()
-                           if p.path is not None}
         self._vehicle = world.vehicle(index)
         for name, value in cfg.params.items():
             self._apply_param(self._params[name], float(value))
@@ -749,33 +743,39 @@ class VehicleEndpoint:
         st.setpoints += 1
 
     # ----------------------------------------------------------------- parameters
-    def _param_value(self, name: str) -> float:
-        get = self._param_get.get(name)
-        if get is None:  # MAV_SYS_ID: the endpoint's, not the vehicle's parameter set
-            return float(self.config.system_id)
-        value = get(self._vehicle.params)  # the set the vehicle flies with now
-        if isinstance(value, FailsafeAction):
-            return float(_OBL_TO_PX4[value.name])
-        return float(value)
+    def _param_values(self, names: tuple[str, ...]) -> dict[str, float]:
+        """The current values of ``names`` (see :class:`ParamSpec`), read from the set the vehicle flies
+        with now; a name it has no field for is left out (then not answered, and counted)."""
+        vp = self._vehicle.params
+        out = px4_values(vp, names)
+        if "COM_OBL_RC_ACT" in names:
+            out["COM_OBL_RC_ACT"] = float(_OBL_TO_PX4[vp.com_obl_rc_act.name])
+        if "MAV_SYS_ID" in names:  # the endpoint's, not the vehicle's parameter set
+            out["MAV_SYS_ID"] = float(self.config.system_id)
+        return out
 
-    def _send_param(self, name: str) -> None:
-        spec = self._params[name]
-        ptype = mavlink.MAV_PARAM_TYPE_INT32 if spec.is_int else mavlink.MAV_PARAM_TYPE_REAL32
-        value = _as_float_bits(self._param_value(name), spec.is_int)
-        self._send(self._mav.param_value_encode(name.encode(), value, ptype, len(self._param_names),
-                                                self._param_names.index(name)))
+    def _send_params(self, *names: str) -> None:
+        values = self._param_values(names)
+        for name in names:
+            if name not in values:
+                self.stats.handler_errors += 1  # a table entry without a field: a bug, never raised
+                continue
+            spec = self._params[name]
+            ptype = mavlink.MAV_PARAM_TYPE_INT32 if spec.is_int else mavlink.MAV_PARAM_TYPE_REAL32
+            value = _as_float_bits(values[name], spec.is_int)
+            self._send(self._mav.param_value_encode(name.encode(), value, ptype, len(self._param_names),
+                                                    self._param_names.index(name)))
 
     def _on_param_request_list(self, m: mavlink.MAVLink_message) -> None:
-        for name in self._param_names:
-            self._send_param(name)
+        self._send_params(*self._param_names)
 
     def _on_param_request_read(self, m: mavlink.MAVLink_param_request_read_message) -> None:
         if 0 <= m.param_index < len(self._param_names):
-            self._send_param(self._param_names[m.param_index])
+            self._send_params(self._param_names[m.param_index])
             return
         name = _param_name(m.param_id)
         if name in self._params:
-            self._send_param(name)
+            self._send_params(name)
         else:
             self.stats.ignored += 1  # PX4 does not answer unknown names either
 
@@ -791,11 +791,11 @@ class VehicleEndpoint:
         value = _from_float_bits(m.param_value, is_int and m.param_type != mavlink.MAV_PARAM_TYPE_REAL32)
         if spec.writable and _finite(value) and spec.lo <= value <= spec.hi:
             self._apply_param(spec, value)
-        self._send_param(name)  # the (possibly unchanged) value: PX4 answers a refused set this way
+        self._send_params(name)  # the (possibly unchanged) value: PX4 answers a refused set this way
 
     def _apply_param(self, spec: ParamSpec, value: float) -> None:
         """Write a writable parameter (a field of ``VehicleParams`` itself) into the vehicle's set."""
-        if not spec.writable or spec.group != "":
+        if not spec.writable:
             return
         v = self._vehicle
         attr = spec.name.lower()

@@ -41,8 +41,11 @@ def test_tecs_params_rejected(kw, message):
 
 
 def test_airspeed_envelope_rejected():
-    with pytest.raises(ParameterError, match=r"fw_airspd_stall .* must be < fw_airspd_min"):
+    with pytest.raises(ParameterError, match=r"fw_airspd_stall .* must be <= fw_airspd_min"):
         FwAirspeedParams(fw_airspd_stall=13.0)
+    # PX4 allows them equal (its check: STALL <= MIN; the SIH standard VTOL ships both at 7 m/s)
+    assert FwAirspeedParams(fw_airspd_stall=7.0, fw_airspd_min=7.0, fw_airspd_trim=10.0,
+                            fw_airspd_max=12.0).fw_airspd_min == 7.0
     with pytest.raises(ParameterError, match=r"fw_airspd_trim .* must be <= fw_airspd_max"):
         FwAirspeedParams(fw_airspd_max=14.0)
     with pytest.raises(ParameterError, match=r"FwAirspeedParams.fw_airspd_min must be finite"):
@@ -112,3 +115,23 @@ def test_airframe_params_are_our_quadplanes_trims():
     assert a.mc_position.mpc_thr_hover == 0.68
     with pytest.raises(AutopilotTypeError, match=r"AirframeParams.tecs must be TecsParams"):
         ap.AirframeParams(tecs=ap.LateralParams())  # type: ignore[arg-type]
+
+
+def test_px4_names_map_to_every_nested_field_and_back() -> None:
+    import dataclasses
+
+    from autopilot import AirframeParams, px4_values, with_px4_values
+
+    tecs = AirframeParams().tecs
+    # against the fields themselves (an independent walk of the dataclasses)
+    expect = {f.name.upper(): float(getattr(tecs, f.name)) for f in dataclasses.fields(tecs)
+              if f.name != "airspeed"}
+    speeds = tecs.airspeed
+    expect |= {f.name.upper(): float(getattr(speeds, f.name)) for f in dataclasses.fields(speeds)}
+    assert px4_values(tecs, [*expect, "FW_NOPE"]) == expect
+    new = with_px4_values(tecs, {"FW_AIRSPD_TRIM": 16.0, "FW_THR_TRIM": 0.5, "FW_NOPE": 1.0})
+    assert new.airspeed.fw_airspd_trim == 16.0 and new.fw_thr_trim == 0.5
+    assert dataclasses.replace(new, airspeed=tecs.airspeed, fw_thr_trim=tecs.fw_thr_trim) == tecs
+    assert with_px4_values(tecs, {}) is tecs
+    with pytest.raises(ParameterError, match="fw_airspd_min"):
+        with_px4_values(tecs, {"FW_AIRSPD_MIN": 30.0})

@@ -185,3 +185,15 @@ def test_extreme_but_finite_inputs_give_limited_outputs():
                         roll=3.0)
         assert math.radians(P.fw_p_lim_min) <= out.pitch_sp <= math.radians(P.fw_p_lim_max)
         assert P.fw_thr_min <= out.throttle_sp <= P.fw_thr_max
+
+
+@pytest.mark.parametrize(("tas", "ratio"), [(6.0, 1.0), (7.5, 0.0)])
+def test_stall_equal_to_min_makes_underspeed_a_step(tas: float, ratio: float) -> None:
+    # PX4's SIH standard VTOL: FW_AIRSPD_STALL = FW_AIRSPD_MIN = 7 m/s (no ramp between them)
+    from autopilot import FwAirspeedParams, TecsParams
+
+    p = TecsParams(airspeed=FwAirspeedParams(fw_airspd_stall=7.0, fw_airspd_min=7.0, fw_airspd_trim=10.0,
+                                             fw_airspd_max=12.0), fw_thr_trim=0.6)
+    out = Tecs(p).step(0.2, altitude=80.0, height_rate=0.0, airspeed=tas, airspeed_sp=10.0, altitude_sp=80.0)
+    assert out.underspeed_ratio == ratio
+    assert out.airspeed_sp == (7.0 if ratio == 1.0 else 10.0)

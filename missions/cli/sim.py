@@ -16,10 +16,10 @@ from sim.endpoint import EndpointConfigError, StreamRates
 from sim.server import ServerConfig, ServerConfigError, SimServer
 from sim.world import MAX_WIND_M_S, WorldConfig
 
-# the flag of each ServerConfig field a ServerConfigError can name
+# the flag of each ServerConfig field the flags set (a ServerConfigError names the field)
 _FLAG = {"port": "--port", "local_port": "--local-port", "bind_host": "--bind", "remote_host": "--remote",
          "speed": "--speed", "rates": "--rate", "gcs": "--no-gcs", "gcs_port": "--gcs-port",
-         "gcs_local_port": "--gcs-local-port", "gcs_host": "--gcs-host", "gcs_rates": "--gcs-port"}
+         "gcs_local_port": "--gcs-local-port", "gcs_host": "--gcs-host"}
 
 
 def _host(text: str) -> str:

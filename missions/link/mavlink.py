@@ -84,6 +84,8 @@ class _Peer:
         self.params: dict[str, float] = {}  # PARAM_VALUEs heard, by name
         self.texts: list[tuple[float, int, str]] = []  # STATUSTEXTs not yet taken: (time, severity, text)
         self.ready: bool | None = None  # SYS_STATUS pre-arm check (None: not reported)
+        self.booting = False  # HEARTBEAT system_status UNINIT, BOOT or CALIBRATING: not ready to arm
+        self.no_such_param: set[str] = set()  # names answered with PARAM_ERROR (does not exist)
         self.tel: Telemetry | None = None
         self.bad = 0
 
@@ -94,7 +96,9 @@ class MavlinkLink(Link):
     mission frame's (lat, lon, alt AMSL); ``time_scale`` the speed the vehicles are expected to run at
     (vehicle seconds per wall second) until their own clocks have been measured, about a second after
     first contact (1 for PX4 SITL or an aircraft; a wrong guess costs nothing after that).
-    ``command_timeout_s`` is wall time (an ACK is a round trip, not vehicle time).
+    ``command_timeout_s`` is wall time (an ACK is a round trip, not vehicle time). ``stream_rates``
+    ({MAVLink message id: Hz}, 0 = off; default :data:`CLIENT_STREAM_RATES`) is asked of each vehicle
+    when it is first heard and checked by :meth:`configure`; ``{}`` leaves its streams as they are.
 
     Without ``ports`` the ports are PX4 SITL's, :func:`px4_api_port` (``base_port + i``); PX4 sends
     every instance from 9 on to ``base_port + 9``, so more than 10 vehicles need explicit ``ports``
@@ -264,6 +268,9 @@ class MavlinkLink(Link):
             if m.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
                 return
             p.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            # PX4 reports UNINIT until its estimator and checks are ready, then STANDBY
+            p.booting = m.system_status in (mavlink.MAV_STATE_UNINIT, mavlink.MAV_STATE_BOOT,
+                                            mavlink.MAV_STATE_CALIBRATING)
             p.mode = sim_mode_of(Px4Mode.from_custom_mode(m.custom_mode), p.armed)
             p.hb_t = t
         elif kind == "EXTENDED_SYS_STATE":
@@ -277,11 +284,15 @@ class MavlinkLink(Link):
             if m.target_system in (0, self._own[0]):
                 p.acks.append((m.command, m.result))
         elif kind == "SYS_STATUS":
+            # the bit in "present" says the health bit is meant (MAVLink); PX4 sets it in "health" only,
+            # once its checks pass: a health bit seen is a verdict, its absence alone is none
             prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
-            p.ready = bool(m.onboard_control_sensors_health & prearm) if (
-                m.onboard_control_sensors_present & prearm) else None
+            healthy = bool(m.onboard_control_sensors_health & prearm)
+            p.ready = healthy if (m.onboard_control_sensors_present & prearm) else (True if healthy else None)
         elif kind == "PARAM_VALUE":
             p.params[m.param_id] = param_value(m.param_value, m.param_type)
+        elif kind == "PARAM_ERROR":  # PX4: a name it does not have (MAV_PARAM_ERROR_DOES_NOT_EXIST)
+            p.no_such_param.add(str(m.param_id))
         elif kind == "STATUSTEXT":
             if len(p.texts) < 256:  # nobody reading them must not grow without bound
                 p.texts.append((t, int(m.severity), str(m.text)))
@@ -292,7 +303,8 @@ class MavlinkLink(Link):
         lat, lon, alt = g.lat * 1e-7, g.lon * 1e-7, g.alt / 1000.0
         n, e, d = self.origin.to_ned(lat, lon, alt)
         p.tel = Telemetry(p.global_position_t, (n, e, d), (g.vx / 100.0, g.vy / 100.0, g.vz / 100.0), p.att,
-                          p.airspeed, lat, lon, alt, p.vtol, p.landed, p.mode, p.armed, p.hb_t, p.ready)
+                          p.airspeed, lat, lon, alt, p.vtol, p.landed, p.mode, p.armed, p.hb_t,
+                          False if p.booting else p.ready)
 
     def telemetry(self, i: int) -> Telemetry | None:
         p = self._peers[self._check(i)]
@@ -300,7 +312,7 @@ class MavlinkLink(Link):
         if t is not None and (t.mode is not p.mode or t.mode_time_s != p.hb_t or t.armed != p.armed
                               or t.vtol_state is not p.vtol
                               or t.landed_state is not p.landed or t.euler_rad != p.att
-                              or t.ready_to_arm is not p.ready):
+                              or t.ready_to_arm is not (False if p.booting else p.ready)):
             self._update(p)  # newer heartbeat/state/attitude than the last position
         return p.tel
 
@@ -337,16 +349,17 @@ class MavlinkLink(Link):
         for p in peers:
             for name in names:
                 p.params.pop(name, None)  # only an answer to this request counts
+                p.no_such_param.discard(name)
 
         def done() -> bool:
-            return all(n in p.params for p in peers for n in names)
+            return all(n in p.params or n in p.no_such_param for p in peers for n in names)
 
         for _ in range(self._retries):
             if done():
                 break
             for p in peers:
                 for name in names:
-                    if name not in p.params:
+                    if name not in p.params and name not in p.no_such_param:
                         self._send(p.index, p.mav.param_request_read_encode(p.sysid, 1, name.encode(), -1))
             self._pump(wall_end=time.monotonic() + self._timeout, done=done)
         out: dict[int, dict[str, float]] = {i: {} for i in vehicles}
