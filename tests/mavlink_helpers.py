@@ -47,8 +47,12 @@ class Gcs:
             for m in msgs:
                 if not isinstance(m, mavlink.MAVLink_bad_data):
                     out.append(m)
+                    self._heard(m, addr)
         self.msgs.extend(out)
         return out
+
+    def _heard(self, m: mavlink.MAVLink_message, addr: tuple[str, int]) -> None:
+        """Each good message as it is read, with the address it came from (for subclasses)."""
 
     def close(self) -> None:
         self.sock.close()
@@ -63,22 +67,8 @@ class GcsListener(Gcs):
         super().__init__(port, key)
         self.sources: dict[int, set[tuple[str, int]]] = {}
 
-    def read(self) -> list[mavlink.MAVLink_message]:
-        out = []
-        while True:
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except BlockingIOError:
-                break
-            self.addr = addr
-            msgs = self.wire.parse(data)
-            assert msgs is not None, "a vehicle sent a datagram the parser fails on"
-            for m in msgs:
-                if not isinstance(m, mavlink.MAVLink_bad_data):
-                    out.append(m)
-                    self.sources.setdefault(m.get_srcSystem(), set()).add(addr)
-        self.msgs.extend(out)
-        return out
+    def _heard(self, m: mavlink.MAVLink_message, addr: tuple[str, int]) -> None:
+        self.sources.setdefault(m.get_srcSystem(), set()).add(addr)
 
     def of(self, sysid: int, kind: str) -> list[mavlink.MAVLink_message]:
         """The messages of type ``kind`` received from ``sysid``, oldest first."""

@@ -16,7 +16,6 @@ import argparse
 import multiprocessing
 import os
 import signal
-import socket
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -29,17 +28,19 @@ from missions.cli.compare import compare
 from missions.cli.run import (
     DEFAULT_MISSION,
     INCOMPLETE,
+    PARTIAL,
     FlightBar,
     add_flight_options,
     interrupted,
     load_with_overrides,
+    refuse_bad_endpoint,
 )
 from missions.config.flight import FlightMission
 from missions.config.kinds import FieldKind
 from missions.errors import CommandLineError
 from missions.link.base import Link
-from missions.logs import prepare_run_dir
-from missions.runner import Terminated, endpoint_ports, fly, make_link, parse_endpoint, sigterm_interrupts
+from missions.logs import RunStatus, prepare_run_dir
+from missions.runner import Terminated, fly, make_link, sigterm_interrupts
 
 FIELDS = (FieldKind.GVF, FieldKind.DNGVF)
 RESET_TIMEOUT_S = 600.0  # --reset-timeout: wall seconds for a PX4 SITL restart (or a landing) to be done
@@ -163,15 +164,7 @@ def check_endpoint(args: argparse.Namespace, mission: FlightMission) -> None:
             if value != default:
                 raise CommandLineError(f"{flag} applies with --endpoint only")
         return
-    host, port = parse_endpoint(args.endpoint)
-    endpoint_ports(port, mission.vehicles)  # PORT + i for every vehicle
-    try:
-        socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
-    except socket.gaierror as exc:
-        raise CommandLineError(f"--endpoint {args.endpoint}: host {host!r} does not resolve "
-                               f"({exc.strerror})") from exc
-    if args.wind:
-        raise CommandLineError("--wind applies to in-process flights only (the endpoint owns its air)")
+    refuse_bad_endpoint(args, mission)
     if args.jobs is not None and args.jobs != 1:
         raise CommandLineError(f"--endpoint flies the fields one after the other on the same vehicles: "
                                f"--jobs must be 1, got {args.jobs}")
@@ -266,6 +259,8 @@ def run_paper(args: argparse.Namespace) -> int:
     except KeyboardInterrupt as exc:
         return interrupted(exc, f"logs kept in {out} (summaries marked incomplete)")
     compare_fields(out, dirs)
-    if not all(s.get("complete") for s in summaries):
-        return INCOMPLETE
-    return 0
+    statuses = {s.get("status") for s in summaries}
+    if statuses <= {RunStatus.COMPLETE.value}:
+        return 0
+    # both flown to their end, one without every vehicle: as dngvf run says it (exit 4)
+    return PARTIAL if statuses <= {RunStatus.COMPLETE.value, RunStatus.PARTIAL.value} else INCOMPLETE

@@ -128,18 +128,24 @@ def interrupted(exc: KeyboardInterrupt, what: str) -> int:
     return TERMINATED if term else INTERRUPTED
 
 
+def refuse_bad_endpoint(args: argparse.Namespace, mission: FlightMission) -> None:
+    """Refuse ``--endpoint`` (with ``--wind``) before anything flies: a bad URL, too few ports for the
+    team, a host that does not resolve, a wind the endpoint's own air would ignore."""
+    host, port = parse_endpoint(args.endpoint)
+    endpoint_ports(port, mission.vehicles)  # PORT + i for every vehicle
+    try:
+        socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+    except socket.gaierror as exc:
+        raise CommandLineError(f"--endpoint {args.endpoint}: host {host!r} does not resolve "
+                               f"({exc.strerror})") from exc
+    if args.wind:
+        raise CommandLineError("--wind applies to in-process flights only (the endpoint owns its air)")
+
+
 def run_run(args: argparse.Namespace) -> int:
     mission = load_with_overrides(args)  # a bad file is refused here, before anything flies
     if args.endpoint is not None:
-        host, port = parse_endpoint(args.endpoint)
-        endpoint_ports(port, mission.vehicles)  # PORT + i for every vehicle
-        try:
-            socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
-        except socket.gaierror as exc:
-            raise CommandLineError(f"--endpoint {args.endpoint}: host {host!r} does not resolve "
-                                   f"({exc.strerror})") from exc
-        if args.wind:
-            raise CommandLineError("--wind applies to in-process flights only (the endpoint owns its air)")
+        refuse_bad_endpoint(args, mission)
     if args.connect_timeout is not None and not is_positive_number(args.connect_timeout):
         raise CommandLineError(f"--connect-timeout must be > 0, got {args.connect_timeout}")
     # with obstacles: plan first (once: the plan is passed on), refuse an unclear plan (exit 1)
