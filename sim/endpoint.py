@@ -776,8 +776,12 @@ class VehicleEndpoint:
         name = _param_name(m.param_id)
         if name in self._params:
             self._send_params(name)
+        elif m.param_index < 0:  # by name: PX4 answers a name it does not have with PARAM_ERROR
+            self._send(self._mav.param_error_encode(m.get_srcSystem(), m.get_srcComponent(),
+                                                    name.encode()[:16], m.param_index,
+                                                    mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST))
         else:
-            self.stats.ignored += 1  # PX4 does not answer unknown names either
+            self.stats.ignored += 1  # an index past the count: no answer
 
     def _on_param_set(self, m: mavlink.MAVLink_param_set_message) -> None:
         name = _param_name(m.param_id)

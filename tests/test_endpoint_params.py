@@ -141,12 +141,17 @@ def test_values_are_read_from_the_set_the_vehicle_flies_with() -> None:
         r.close()
 
 
-def test_unknown_names_and_indices_get_no_answer(rig: ParamRig) -> None:
-    """PX4 answers neither a name it does not have nor an index past its count: silence."""
+def test_unknown_names_get_param_error_and_indices_past_the_count_no_answer(rig: ParamRig) -> None:
+    """PX4 (measured, docs/px4.md) answers a name it does not have with PARAM_ERROR (the name echoed,
+    MAV_PARAM_ERROR_DOES_NOT_EXIST), and an index past its count not at all."""
     count = rig.ask(rig.gcs.mav.param_request_list_encode(1, 1))[0].param_count
-    assert rig.read("FW_NO_SUCH") == []
-    assert rig.read("FW_AIRSPD") == []  # a prefix of real names is not one of them
+    for name in ("FW_NO_SUCH", "FW_AIRSPD"):  # a prefix of real names is not one of them
+        assert rig.read(name) == []
+        errors = [m for m in rig.gcs.msgs if m.get_type() == "PARAM_ERROR"]
+        assert [(m.param_id, m.error, m.target_system) for m in errors] == [
+            (name, mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST, rig.gcs.mav.srcSystem)]
     assert rig.ask(rig.gcs.mav.param_request_read_encode(1, 1, b"", count)) == []
+    assert not [m for m in rig.gcs.msgs if m.get_type() == "PARAM_ERROR"]
     assert rig.ep.stats.handler_errors == 0
 
 

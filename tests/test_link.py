@@ -691,3 +691,18 @@ def test_mavlink_link_refuses_a_bool_takeoff_altitude_and_time_step(fake: Any) -
         link.takeoff(0, True)
     with pytest.raises(LinkError, match=r"dt must be a finite number >= 0, got True"):
         link.advance(True)
+
+
+def test_parameters_are_read_by_name_and_an_unknown_one_ends_the_wait(served: Any) -> None:
+    """PARAM_REQUEST_READ to both vehicles at once: each answers its own value (REAL32), and a name it
+    lacks is answered with PARAM_ERROR, so the read does not wait out its 3 × 0.5 s retries for it."""
+    s = served((Placement(), Placement(east_m=20.0)), command_timeout_s=0.5, command_retries=3)
+    s.start()
+    s.wait_heard()
+    t0 = time.monotonic()
+    got = s.link.read_params_of((0, 1), ("FW_AIRSPD_TRIM", "FW_R_LIM", "FW_NO_SUCH"))
+    took = time.monotonic() - t0
+    trim = s.world.vehicle(0).params.tecs.airspeed.fw_airspd_trim
+    lim = s.world.vehicle(0).params.lateral.fw_r_lim
+    assert got == {0: {"FW_AIRSPD_TRIM": trim, "FW_R_LIM": lim}, 1: {"FW_AIRSPD_TRIM": trim, "FW_R_LIM": lim}}
+    assert took < 0.5  # answered in one round (a server thread answers in milliseconds)
