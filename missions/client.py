@@ -74,6 +74,12 @@ VEHICLE_PARAMS = (
 )
 
 
+# How long after an accepted mode change a HEARTBEAT may still show the old mode: PX4 ACKs the command
+# before its commander has switched and sends HEARTBEAT at 1 Hz (measured: OFFBOARD shown up to 1 s
+# after the ACK, and once a HOLD HEARTBEAT 0.2 s after it). A vehicle seen in the new mode is judged
+# at once from then on.
+MODE_SETTLE_S = 2.0
+
 _SEVERITY = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO",
              7: "DEBUG"}  # MAV_SEVERITY
 
@@ -305,6 +311,7 @@ class MissionClient:
         # link time at which each vehicle accepted its last mode change: a mode heard no later than
         # that (a HEARTBEAT sent before the switch and read after its ACK) says nothing of the new mode
         self._mode_set_at = [-math.inf] * link.n
+        self._offboard_seen = [False] * link.n  # a HEARTBEAT has shown OFFBOARD since it was accepted
         self._params: list[dict[str, VehicleParam]] = [{} for _ in range(link.n)]
         self._t_tick: float | None = None  # link time τ was last integrated to (None: guidance not begun)
         self.tau_substep_limit_hits = 0  # guidance ticks whose τ sub-steps were cut to max_tau_substeps
@@ -536,6 +543,7 @@ class MissionClient:
         ack = self.link.set_mode(i, Mode.OFFBOARD)
         if ack.accepted:
             self._mode_set_at[i] = self.link.time_s
+            self._offboard_seen[i] = False
         return ack
 
     def guide(self) -> None:
@@ -549,7 +557,11 @@ class MissionClient:
             self._check_stale()
             for i in list(self._members):
                 t = self._tel(i)
-                if t is not None and t.mode is not Mode.OFFBOARD and t.mode_heard_s > self._mode_set_at[i]:
+                if t is None or t.mode_heard_s <= self._mode_set_at[i]:
+                    continue
+                if t.mode is Mode.OFFBOARD:
+                    self._offboard_seen[i] = True
+                elif self._offboard_seen[i] or t.mode_heard_s > self._mode_set_at[i] + MODE_SETTLE_S:
                     self._drop(i, f"left OFFBOARD (mode {getattr(t.mode, 'name', t.mode)})")
             if self._members:
                 self._tick()

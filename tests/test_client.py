@@ -14,6 +14,7 @@ from mavlink_helpers import dngvf_sim, free_port_block
 import guidance as g
 from autopilot.modes import Mode
 from missions.client import (
+    MODE_SETTLE_S,
     ClientError,
     EndAction,
     GuidanceSpec,
@@ -280,25 +281,33 @@ def _offboard_team(duration: float) -> tuple[InProcessLink, MissionClient, float
     return link, c, link.time_s  # both accepted OFFBOARD no later than this
 
 
-@pytest.mark.parametrize("heard_after_switch", [False, True])
-def test_a_mode_is_judged_only_from_information_newer_than_the_switch(heard_after_switch: bool) -> None:
-    """PX4 SITL, seen: a HEARTBEAT sent before OFFBOARD was accepted (HOLD) is read after its ACK.
-    It says nothing of the new mode; a HOLD heard after the switch does mean the vehicle left."""
+@pytest.mark.parametrize("case", ["before the switch", "settling", "after OFFBOARD was seen",
+                                  "past settling"])
+def test_a_mode_is_judged_only_from_information_newer_than_the_switch(case: str) -> None:
+    """PX4 SITL, seen: a HEARTBEAT sent before OFFBOARD was accepted (HOLD) is read after its ACK, and
+    PX4 ACKs before its commander switches, so a HEARTBEAT sent just after the ACK may still say HOLD
+    (measured: 0.2 s after). Neither says the vehicle left; a HOLD after a HEARTBEAT showed OFFBOARD,
+    or later than MODE_SETTLE_S after the switch, does."""
     link, c, switched = _offboard_team(10.0)
     real = link.telemetry
+    # (window of link time after the switch in which vehicle 1 reports HOLD, time it is heard at)
+    hold_from, hold_to = {"before the switch": (0.0, 1.0), "settling": (0.0, 1.0),
+                          "after OFFBOARD was seen": (1.5, 2.0), "past settling": (0.0, 3.0)}[case]
 
     def telemetry(i: int) -> Telemetry | None:
         t = real(i)
-        if i != 1 or t is None or link.time_s > switched + 1.0:  # one HEARTBEAT period of PX4
+        if i != 1 or t is None or not switched + hold_from <= link.time_s <= switched + hold_to:
             return t
-        heard = link.time_s if heard_after_switch else switched - 0.05
+        heard = switched - 0.05 if case == "before the switch" else link.time_s
         return dataclasses.replace(t, mode=Mode.HOLD, mode_time_s=heard)
 
     link.telemetry = telemetry  # type: ignore[method-assign]
     c.guide()
     res = c.result(True)
-    if heard_after_switch:
+    if case in ("after OFFBOARD was seen", "past settling"):
         assert res.members == (0,) and res.dropped[0][0] == 1
         assert any("vehicle 1 dropped: left OFFBOARD (mode HOLD)" in e for e in res.events)
+        if case == "past settling":
+            assert res.dropped[0][1] > switched + MODE_SETTLE_S
     else:
         assert res.members == (0, 1) and res.dropped == ()
