@@ -124,7 +124,8 @@ class Tecs:
 
         # 1. airspeed filter (critically damped, sub-stepped)
         if not first:
-            n = max(1, math.ceil(dt / _FILTER_SUBSTEP))
+            # a tick of 0.2 s measured on a clock (0.20000000000000018) is 4 sub-steps, not 5
+            n = max(1, math.ceil(dt / _FILTER_SUBSTEP - 1e-9))
             h_dt = dt / n
             w = self._omega
             for _ in range(n):

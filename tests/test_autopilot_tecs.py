@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from autopilot import G, NonFiniteError, Tecs, TecsMode, TecsParams, TimeStepError
+from autopilot import AirframeParams, G, NonFiniteError, Tecs, TecsMode, TecsParams, TimeStepError
 
 DT = 0.02  # 50 Hz
 P = TecsParams()
@@ -197,3 +197,19 @@ def test_stall_equal_to_min_makes_underspeed_a_step(tas: float, ratio: float) ->
     out = Tecs(p).step(0.2, altitude=80.0, height_rate=0.0, airspeed=tas, airspeed_sp=10.0, altitude_sp=80.0)
     assert out.underspeed_ratio == ratio
     assert out.airspeed_sp == (7.0 if ratio == 1.0 else 10.0)
+
+
+def test_a_tick_measured_on_a_clock_is_not_an_extra_filter_sub_step() -> None:
+    # a 0.2-s guidance tick measured as a clock difference is 0.20000000000000018 s: the airspeed
+    # filter must take the same 4 sub-steps (a 5th changed the setpoints by 0.005° of pitch, and the
+    # 8-VTOL GVF flight's averages by 5 %)
+    def run(dt: float) -> list[float]:
+        t = Tecs(AirframeParams().tecs)
+        out = []
+        for k in range(20):
+            o = t.step(dt, altitude=80.0 + 0.1 * k, height_rate=0.3, airspeed=14.0 + 0.05 * k,
+                       airspeed_sp=15.0, altitude_sp=80.0)
+            out += [o.pitch_sp, o.throttle_sp, o.airspeed_filtered]
+        return out
+
+    assert run(1.6000000000000014 - 1.4000000000000012) == pytest.approx(run(0.2), rel=1e-12, abs=1e-12)
