@@ -93,6 +93,12 @@ def statustexts(msgs: list[mavlink.MAVLink_message]) -> list[tuple[int, str]]:
     return out
 
 
+def run_sim_command(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess[str]:
+    """``dngvf sim ARGS`` to its end (for flag checks), output captured."""
+    return subprocess.run([sys.executable, "-m", "missions.cli", "sim", *args], cwd=ROOT, text=True,
+                          capture_output=True, timeout=timeout)
+
+
 @contextmanager
 def dngvf_sim(vehicles: int, base: int, speed: float, duration_s: float = 400.0,
               params: dict[str, float] | None = None, gcs: tuple[int, int] | None = None,

@@ -8,11 +8,11 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import pytest
-from mavlink_helpers import Gcs, free_port_block, statustexts
+from mavlink_helpers import statustexts
 from pymavlink.dialects.v20 import common as mavlink
+from test_endpoint import Rig
 
-from sim.endpoint import EndpointConfig, VehicleEndpoint
-from sim.world import Placement, World, WorldConfig
+from sim.world import Placement
 
 A, D = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED
 REFUSED = (mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_TEMPORARILY_REJECTED)  # what PX4 answers
@@ -20,27 +20,10 @@ PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
 ARM, FORCE = mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 21196
 
 
-class ArmRig:
-    def __init__(self, placements: tuple[Placement, ...] = ()) -> None:
-        self.world = World(WorldConfig(placements=placements) if placements else WorldConfig())
-        base = free_port_block(2)
-        self.gcs = Gcs(base)
-        self.ep = VehicleEndpoint(self.world, 0, EndpointConfig(local_port=base + 1, remote_port=base))
-        self.addr = ("127.0.0.1", base + 1)
+class ArmRig(Rig):
+    """test_endpoint's rig, with arm/disarm commands that return what came with their ACK."""
 
-    def run(self, seconds: float) -> None:
-        end = self.world.time_s + seconds
-        k = 0
-        while self.world.time_s < end:
-            self.world.step()
-            self.ep.poll()
-            self.ep.tick()
-            k += 1
-            if k % 10 == 0:
-                self.gcs.read()
-        self.gcs.read()
-
-    def cmd(self, *p: float) -> tuple[int | None, list[mavlink.MAVLink_message]]:
+    def arm_cmd(self, *p: float) -> tuple[int | None, list[mavlink.MAVLink_message]]:
         """An arm/disarm command: its ACK's result and everything received with it, in order."""
         pp = tuple(p) + (0.0,) * (7 - len(p))
         self.gcs.msgs.clear()
@@ -56,10 +39,6 @@ class ArmRig:
         self.run(0.25)
         return [m for m in self.gcs.msgs if m.get_type() == "SYS_STATUS"][-1]
 
-    def close(self) -> None:
-        self.ep.close()
-        self.gcs.close()
-
 
 @pytest.fixture
 def low() -> Iterator[ArmRig]:
@@ -74,15 +53,15 @@ def _texts_before_ack(got: list[mavlink.MAVLink_message]) -> list[tuple[int, str
 
 
 def test_a_refused_arm_says_why_before_its_ack(low: ArmRig) -> None:
-    result, got = low.cmd(0, FORCE)  # forced disarm in the air: the vehicle falls, disarmed
+    result, got = low.arm_cmd(0, FORCE)  # forced disarm in the air: the vehicle falls, disarmed
     assert result == A
-    result, got = low.cmd(1)
+    result, got = low.arm_cmd(1)
     assert result in REFUSED
     assert _texts_before_ack(got) == [(mavlink.MAV_SEVERITY_CRITICAL, "Arming denied: not on the ground")]
 
 
 def test_a_refused_disarm_says_why_too(low: ArmRig) -> None:
-    result, got = low.cmd(0)  # not forced, in the air
+    result, got = low.arm_cmd(0)  # not forced, in the air
     assert result in REFUSED and low.world.vehicle(0).armed
     texts = _texts_before_ack(got)
     assert len(texts) == 1 and texts[0][0] == mavlink.MAV_SEVERITY_CRITICAL
@@ -94,18 +73,18 @@ def test_accepted_arms_say_nothing(low: ArmRig) -> None:
     r = ArmRig()  # on the ground, disarmed
     try:
         for _ in range(2):  # the second: already armed, which PX4 accepts without a word
-            result, got = r.cmd(1)
+            result, got = r.arm_cmd(1)
             assert result == A and statustexts(got) == []
     finally:
         r.close()
-    result, got = low.cmd(1)  # armed in the air: already armed
+    result, got = low.arm_cmd(1)  # armed in the air: already armed
     assert result == A and statustexts(got) == []
 
 
 def test_bad_arm_parameter_is_denied_with_px4s_text() -> None:
     r = ArmRig()
     try:
-        result, got = r.cmd(7)
+        result, got = r.arm_cmd(7)
         assert result == D and not r.world.vehicle(0).armed
         assert statustexts(got) == [(mavlink.MAV_SEVERITY_CRITICAL, "Unsupported ARM_DISARM param: 7.000")]
     finally:
@@ -123,12 +102,12 @@ def test_prearm_health_bit_is_set_exactly_when_an_arm_would_be_accepted(low: Arm
         st = low.sys_status()
         assert st.onboard_control_sensors_present & st.onboard_control_sensors_enabled & PREARM
         healthy = bool(st.onboard_control_sensors_health & PREARM)
-        result, _ = low.cmd(1)  # the probe: refused, "already armed", or it arms the vehicle
+        result, _ = low.arm_cmd(1)  # the probe: refused, "already armed", or it arms the vehicle
         assert (result == A) is healthy, (healthy, result)
         seen.append(healthy)
 
     check()  # armed in the air
-    assert low.cmd(0, FORCE)[0] == A
+    assert low.arm_cmd(0, FORCE)[0] == A
     check()  # disarmed, falling: refused (the probe does not arm it)
     assert not w.vehicle(0).armed
     low.run(2.0)  # 5 m takes ~1.1 s: on the ground now
@@ -150,6 +129,6 @@ def test_gps_and_ahrs_are_healthy_from_the_start() -> None:
                     mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO, mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL):
             assert st.onboard_control_sensors_present & st.onboard_control_sensors_enabled & bit
             assert st.onboard_control_sensors_health & bit
-        assert st.onboard_control_sensors_health & PREARM and r.cmd(1)[0] == A
+        assert st.onboard_control_sensors_health & PREARM and r.arm_cmd(1)[0] == A
     finally:
         r.close()

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
-from mavlink_helpers import Gcs, free_port_block
+from mavlink_helpers import Gcs, free_port_block, run_sim_command
 
 from missions.cli import main
 
@@ -17,8 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def sim(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "missions.cli", "sim", *args], cwd=ROOT, text=True,
-                          capture_output=True, timeout=timeout)
+    return run_sim_command(*args, timeout=timeout)
 
 
 def test_help_lists_the_flags() -> None:

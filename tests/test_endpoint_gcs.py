@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from mavlink_helpers import Gcs, GcsListener, free_port_block
+from mavlink_helpers import Gcs, GcsListener, free_port_block, run_sim_command
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.modes import Px4Mode
@@ -291,9 +291,8 @@ def test_px4_defaults() -> None:
 
 
 # ------------------------------------------------------------------------------ the command line
-def sim(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "missions.cli", "sim", *args], cwd=ROOT, text=True,
-                          capture_output=True, timeout=timeout)
+def sim(*args: str) -> subprocess.CompletedProcess[str]:
+    return run_sim_command(*args, timeout=60.0)
 
 
 def test_help_lists_the_gcs_flags() -> None:
