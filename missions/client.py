@@ -45,6 +45,7 @@ from autopilot import (
 from autopilot.errors import ParameterError
 from autopilot.modes import LandedState, Mode, VtolState
 from autopilot.validation import is_finite_number, is_positive_number
+from autopilot.wind import WindEstimator
 from missions.link.base import Link, LinkAck, Telemetry
 
 __all__ = [
@@ -177,6 +178,7 @@ class MissionPlan:
     # PX4-named values that override what the vehicles answer (names of VEHICLE_PARAMS)
     vehicle_params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}), hash=False)
     read_params: bool = True  # read VEHICLE_PARAMS from every vehicle at connect
+    wind_aware: bool = True  # fly the air-relative velocity χ̂^ph − w with each vehicle's wind estimate
     ready_timeout_s: float = 60.0  # how long a vehicle that reports "not ready to arm" is waited for
 
     def __post_init__(self) -> None:
@@ -306,6 +308,8 @@ class MissionClient:
         self._ticks: list[GuidanceTick] = []
         self._tau = np.asarray(plan.tau0, dtype=float).copy()
         self._ctl = [FwVelocityController(plan.lateral, plan.tecs) for _ in range(link.n)]
+        self._wind = [WindEstimator() for _ in range(link.n)]
+        self._infeasible = [False] * link.n  # the last step's ground velocity could not be flown
         self._fields: dict[tuple[int, ...], g.GuidingField] = {}
         self._reason = ""  # why the team was lost, when a step can tell better than "no vehicle left"
         # link time at which each vehicle accepted its last mode change: a mode heard no later than
@@ -632,11 +636,23 @@ class MissionClient:
         terms = fld.terms(np.concatenate([x, tau], axis=1))
         v_cmd = terms.xi_dot[:, : fld.d]
         for row, (i, t) in enumerate(zip(members, tels, strict=True)):
-            roll, _, yaw = t.euler_rad
+            roll, pitch, yaw = t.euler_rad
+            wind = None
+            if self.plan.wind_aware:
+                if h > 0:
+                    self._wind[i].step(h, t.velocity_ned_m_s, t.airspeed_m_s, pitch, yaw)
+                wind = self._wind[i].wind_ned
             out = self._ctl[i].step(max(h, 1e-3) if h > 0 else 1.0 / self.plan.guidance_hz,
                                     tuple(v_cmd[row]),
                                     heading=yaw, roll=roll, airspeed=t.airspeed_m_s, altitude=t.altitude_m,
-                                    height_rate=-t.velocity_ned_m_s[2])
+                                    height_rate=-t.velocity_ned_m_s[2], wind_ned=wind)
+            if out.feasible == self._infeasible[i]:  # changed: say so once per episode
+                self._infeasible[i] = not out.feasible
+                if out.feasible:
+                    self._log(f"vehicle {i}: the field's ground velocity can be flown again")
+                else:
+                    self._log(f"vehicle {i}: the field's ground velocity needs {out.airspeed_sp:.1f} m/s "
+                              f"of airspeed, outside [FW_AIRSPD_MIN, FW_AIRSPD_MAX]: flying the limit")
             self.link.set_attitude_target(i, out.q, out.thrust)
         if record:
             tick = GuidanceTick(self.link.time_s, members, x, tau.copy(), terms.e_s, terms.e_c, v_cmd, subs)
