@@ -378,3 +378,19 @@ def test_a_simulator_slower_than_asked_is_flown_on_its_own_clock(tmp_path: Path)
     assert fast["metrics"]["avg_es"] == pytest.approx(inproc["metrics"]["avg_es"], rel=0.10)
     # the formation phase is 70 s of the vehicles' time in each, whatever the wall took
     assert fast["formation_time_s"] == pytest.approx(70.0, abs=0.5)
+
+
+@pytest.mark.slow
+def test_in_a_5_m_s_breeze_the_surface_error_stays_within_twice_the_calm_one(tmp_path: Path) -> None:
+    """Issue 14's cell (5 m/s, DNGVF): with the air-relative velocity flown on each vehicle's wind
+    estimate, avg‖e_s‖ in a steady 5 m/s wind from the east (NED (0, -5, 0)) stays within 2× the
+    calm figure; flown as the paper's law (ground velocity as heading and airspeed) it was 8× (23.9 m
+    against 2.97, bench/bench_wind.py). Every vehicle flies to the end."""
+    runs = {}
+    for name, wind in (("calm", (0.0, 0.0, 0.0)), ("breeze", (0.0, -5.0, 0.0))):
+        m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(duration_s=100.0, wind_ned_m_s=wind)
+        runs[name] = fly(m, tmp_path / name).summary
+    for s in runs.values():
+        assert s["status"] == "complete" and s["dropped"] == []
+    calm, breeze = runs["calm"]["metrics"], runs["breeze"]["metrics"]
+    assert breeze["avg_es"] <= 2.0 * calm["avg_es"], (breeze["avg_es"], calm["avg_es"])  # measured 1.13×
