@@ -9,6 +9,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.wire import MavlinkPeer
@@ -91,6 +92,20 @@ def statustexts(msgs: list[mavlink.MAVLink_message]) -> list[tuple[int, str]]:
         if len(text) < 50:  # a chunk that does not fill the field is the last
             out.append((m.severity, "".join(pending.pop(key))))
     return out
+
+
+def assert_one_sim_error_line(argv: list[str], flag: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """``dngvf ARGV`` (in this process) is refused with one ``dngvf sim: error: …`` line naming ``flag``."""
+    from missions.cli import main
+
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse: a bad flag value
+        code = exc.code  # type: ignore[assignment]
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert code in (1, 2) and out == ""
+    assert len(lines) == 1 and lines[0].startswith("dngvf sim: error: ") and flag in lines[0], err
 
 
 def run_sim_command(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess[str]:

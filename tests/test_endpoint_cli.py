@@ -9,9 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
-from mavlink_helpers import Gcs, free_port_block, run_sim_command
-
-from missions.cli import main
+from mavlink_helpers import Gcs, assert_one_sim_error_line, free_port_block, run_sim_command
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,14 +50,7 @@ BAD = [
 def test_a_bad_value_gives_one_clear_error_line(args: tuple[str, ...], flag: str,
                                                capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["sim", *args] + ([] if "--duration" in args else ["--duration", "0.01"])
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse: a bad flag value
-        code = exc.code  # type: ignore[assignment]
-    out, err = capsys.readouterr()
-    lines = err.strip().splitlines()
-    assert code in (1, 2) and out == ""
-    assert len(lines) == 1 and lines[0].startswith("dngvf sim: error: ") and flag in lines[0], err
+    assert_one_sim_error_line(argv, flag, capsys)
 
 
 def test_a_bad_value_from_the_shell() -> None:

@@ -16,11 +16,10 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from mavlink_helpers import Gcs, GcsListener, free_port_block, run_sim_command
+from mavlink_helpers import Gcs, GcsListener, assert_one_sim_error_line, free_port_block, run_sim_command
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.modes import Px4Mode
-from missions.cli import main
 from sim.endpoint import StreamRates
 from sim.server import ServerConfig, ServerConfigError, ServerStats, SimServer
 from sim.world import WorldConfig
@@ -319,14 +318,7 @@ def test_a_bad_gcs_flag_gives_one_clear_error_line(args: tuple[str, ...], flag: 
     # every other port given, free of 14550 and PX4's: a flag that passed would not reach them
     argv = ["sim", "--port", "30000", "--local-port", "30100", "--gcs-local-port", "30200",
             "--gcs-port", "30300", "--duration", "0.01", *args]
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse: a bad flag value
-        code = exc.code  # type: ignore[assignment]
-    out, err = capsys.readouterr()
-    lines = err.strip().splitlines()
-    assert code in (1, 2) and out == ""
-    assert len(lines) == 1 and lines[0].startswith("dngvf sim: error: ") and flag in lines[0], err
+    assert_one_sim_error_line(argv, flag, capsys)
 
 
 def _serve_and_listen(*flags: str, vehicles: int = 2) -> tuple[GcsListener, list[Gcs], str]:
