@@ -42,7 +42,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot import px4_values
 from autopilot.modes import MAV_TYPE_VTOL_STANDARD, Mode, Px4Mode, Result, VtolState, px4_mode_of, sim_mode_of
 from autopilot.validation import is_finite_number
-from autopilot.wire import MavlinkPeer, clamp_i16, clamp_i32, deg_e7
+from autopilot.wire import MavlinkPeer, clamp_i16, clamp_i32, deg_e7, param_value
 from sim.errors import SimError
 from sim.vehicle import FailsafeAction, VehicleState
 from sim.world import World
@@ -303,12 +303,6 @@ def _as_float_bits(value: float, is_int: bool) -> float:
     # PX4 sends integer parameters bytewise in the float field (PARAM_ENCODE_BYTEWISE)
     if is_int:
         return struct.unpack("<f", struct.pack("<i", int(value)))[0]
-    return float(value)
-
-
-def _from_float_bits(value: float, is_int: bool) -> float:
-    if is_int:
-        return float(struct.unpack("<i", struct.pack("<f", value))[0])
     return float(value)
 
 
@@ -789,10 +783,7 @@ class VehicleEndpoint:
         if spec is None:
             self.stats.ignored += 1
             return
-        is_int = spec.is_int or m.param_type in (mavlink.MAV_PARAM_TYPE_INT32, mavlink.MAV_PARAM_TYPE_UINT32,
-                                                 mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_UINT8,
-                                                 mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_UINT16)
-        value = _from_float_bits(m.param_value, is_int and m.param_type != mavlink.MAV_PARAM_TYPE_REAL32)
+        value = param_value(m.param_value, m.param_type)  # integer types bytewise, as PX4 sends them
         if spec.writable and _finite(value) and spec.lo <= value <= spec.hi:
             self._apply_param(spec, value)
         self._send_params(name)  # the (possibly unchanged) value: PX4 answers a refused set this way

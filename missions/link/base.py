@@ -27,6 +27,7 @@ __all__ = [
     "Quat",
     "Telemetry",
     "Vec3",
+    "param_names",
     "px4_api_port",
 ]
 
@@ -43,6 +44,16 @@ class LinkError(ValueError):
 
 # PX4 SITL instances 0..9 send to base + i; every instance from 9 on sends to base + 9
 PX4_DISTINCT_API_PORTS = 10
+
+
+def param_names(names: Sequence[str]) -> tuple[str, ...]:
+    """``names`` as a tuple, refused (:class:`LinkError`) unless each is a PX4 parameter name of 1 to
+    16 characters (PARAM_REQUEST_READ's ``param_id``)."""
+    out = tuple(names)
+    for name in out:
+        if not isinstance(name, str) or not 0 < len(name) <= 16:
+            raise LinkError(f"a PX4 parameter name is a string of 1 to 16 characters, got {name!r}")
+    return out
 
 
 def px4_api_port(i: int, base: int = 14540) -> int:
@@ -236,10 +247,7 @@ class Link(ABC):
         """Vehicle ``i``'s values of the PX4 parameters ``names`` (PARAM_REQUEST_READ over MAVLink);
         a name the vehicle did not answer for is absent from the result."""
         self._check(i)
-        names = tuple(names)
-        for name in names:
-            if not isinstance(name, str) or not 0 < len(name) <= 16:
-                raise LinkError(f"a PX4 parameter name is a string of 1 to 16 characters, got {name!r}")
+        names = param_names(names)
         return self._read_params(i, names) if names else {}
 
     def _read_params(self, i: int, names: tuple[str, ...]) -> dict[str, float]:

@@ -31,6 +31,7 @@ from missions.link.base import (
     Quat,
     Telemetry,
     Vec3,
+    param_names,
     px4_api_port,
 )
 from missions.link.clock import VehicleClock
@@ -89,13 +90,18 @@ class _Peer:
         self.tel: Telemetry | None = None
         self.bad = 0
 
+    @property
+    def ready_to_arm(self) -> bool | None:
+        """The vehicle's own pre-arm verdict: not ready while it reports booting, else SYS_STATUS's."""
+        return False if self.booting else self.ready
+
 
 class MavlinkLink(Link):
     """``n`` PX4-speaking vehicles over UDP: vehicle ``i`` is heard on ``host:ports[i]`` with system id
     ``sysids[i]`` (default i + 1), and answered at the address it sends from. ``origin`` is the
     mission frame's (lat, lon, alt AMSL); ``time_scale`` the speed the vehicles are expected to run at
-    (vehicle seconds per wall second) until their own clocks have been measured, about a second after
-    first contact (1 for PX4 SITL or an aircraft; a wrong guess costs nothing after that).
+    (vehicle seconds per wall second) until their own clocks have been measured, about two seconds
+    after first contact (1 for PX4 SITL or an aircraft; a wrong guess costs nothing after that).
     ``command_timeout_s`` is wall time (an ACK is a round trip, not vehicle time). ``stream_rates``
     ({MAVLink message id: Hz}, 0 = off; default :data:`CLIENT_STREAM_RATES`) is asked of each vehicle
     when it is first heard and checked by :meth:`configure`; ``{}`` leaves its streams as they are.
@@ -304,7 +310,7 @@ class MavlinkLink(Link):
         n, e, d = self.origin.to_ned(lat, lon, alt)
         p.tel = Telemetry(p.global_position_t, (n, e, d), (g.vx / 100.0, g.vy / 100.0, g.vz / 100.0), p.att,
                           p.airspeed, lat, lon, alt, p.vtol, p.landed, p.mode, p.armed, p.hb_t,
-                          False if p.booting else p.ready)
+                          p.ready_to_arm)
 
     def telemetry(self, i: int) -> Telemetry | None:
         p = self._peers[self._check(i)]
@@ -312,7 +318,7 @@ class MavlinkLink(Link):
         if t is not None and (t.mode is not p.mode or t.mode_time_s != p.hb_t or t.armed != p.armed
                               or t.vtol_state is not p.vtol
                               or t.landed_state is not p.landed or t.euler_rad != p.att
-                              or t.ready_to_arm is not (False if p.booting else p.ready)):
+                              or t.ready_to_arm is not p.ready_to_arm):
             self._update(p)  # newer heartbeat/state/attitude than the last position
         return p.tel
 
@@ -338,12 +344,9 @@ class MavlinkLink(Link):
 
     def read_params_of(self, vehicles: Sequence[int], names: Sequence[str]) -> dict[int, dict[str, float]]:
         """PARAM_REQUEST_READ by name to every vehicle at once, ``command_retries`` rounds of
-        ``command_timeout_s`` (wall) for the names not yet answered; PX4 does not answer a name it
-        does not have."""
-        names = tuple(names)
-        for name in names:
-            if not isinstance(name, str) or not 0 < len(name) <= 16:
-                raise LinkError(f"a PX4 parameter name is a string of 1 to 16 characters, got {name!r}")
+        ``command_timeout_s`` (wall) for the names neither answered nor refused (PX4 answers a name it
+        does not have with PARAM_ERROR)."""
+        names = param_names(names)
         peers = [self._peers[self._check(i)] for i in vehicles]
         peers = [p for p in peers if p.addr is not None]
         for p in peers:
