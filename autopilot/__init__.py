@@ -44,11 +44,13 @@ from .params import (
     McPositionParams,
     TecsParams,
     VtolParams,
+    WeathervaneParams,
     px4_values,
     with_px4_values,
 )
 from .tecs import Tecs, TecsMode, TecsOutput
 from .vtol import VtolEvent, VtolOutput, VtolTransition
+from .weathervane import weathervane_yaw_rate
 
 __all__ = [
     "AirframeParams",
@@ -83,6 +85,7 @@ __all__ = [
     "VtolParams",
     "VtolState",
     "VtolTransition",
+    "WeathervaneParams",
     "body_rates_to_euler_rates",
     "coordinated_turn_roll",
     "enu_to_ned",
@@ -98,6 +101,7 @@ __all__ = [
     "quat_rotate",
     "quat_to_euler",
     "thrust_to_attitude",
+    "weathervane_yaw_rate",
     "with_px4_values",
     "wrap_pi",
 ]

@@ -4,10 +4,11 @@ mc_att_control, mc_rate_control and the quad-X mixer). All vectors in NED.
 * :class:`McPositionControl`: position error × MPC_XY_P / MPC_Z_P (+ velocity feed-forward) →
   velocity setpoint limited to MPC_XY_VEL_MAX, MPC_Z_VEL_MAX_UP (MPC_TKO_SPEED in a takeoff) and
   MPC_Z_VEL_MAX_DN; velocity PID (MPC_*_VEL_*_ACC) → acceleration; acceleration → normalised
-  thrust vector ``(a − g)·MPC_THR_HOVER/g``, with the vertical part inside MPC_THR_MIN..MAX, the
-  tilt inside MPC_TILTMAX_AIR and the horizontal part using what MPC_THR_MAX leaves (vertical
-  first); thrust vector + yaw → roll, pitch and collective thrust. The integrators stop in the
-  direction of a saturated output (anti-windup).
+  thrust vector as PX4 with horizontal and vertical decoupled: the tilt from the horizontal
+  acceleration against g (within MPC_TILTMAX_AIR), the collective ``(g − a_z)·MPC_THR_HOVER/g``
+  along it (at least MPC_THR_MIN), then vertical first within MPC_THR_MAX less the horizontal
+  margin MPC_THR_XY_MARG, the horizontal part using what is left; thrust vector + yaw → roll, pitch
+  and collective thrust. The integrators stop in the direction of a saturated output (anti-windup).
 * :class:`McAttitudeControl`: quaternion attitude error → body-rate setpoint (MC_ROLL_P …,
   limited to MC_*RATE_MAX), rate PID with integrator limits → normalised torques → :func:`mix_quad_x`.
 * :func:`mix_quad_x`: PX4 quad-X motor order (1 front-right CCW, 2 rear-left CCW, 3 front-left CW,
@@ -116,6 +117,41 @@ class McPositionControl:
         # vertical anti-windup: NED ez > 0 asks less thrust
         if not ((self._sat_z > 0 and ez < 0.0) or (self._sat_z < 0 and ez > 0.0)):
             self._integ[2] += p.mpc_z_vel_i_acc * ez * dt
+        self._integ[2] = max(-G, min(G, self._integ[2]))
+        ax = p.mpc_xy_vel_p_acc * ex + self._integ[0] - p.mpc_xy_vel_d_acc * dvx
+        ay = p.mpc_xy_vel_p_acc * ey + self._integ[1] - p.mpc_xy_vel_d_acc * dvy
+        az = p.mpc_z_vel_p_acc * ez + self._integ[2] - p.mpc_z_vel_d_acc * dvz
+
+        # acceleration → attitude as PX4 with MPC_ACC_DECOUPLE: the tilt comes from the horizontal
+        # acceleration against g alone (a wing carrying part of the weight lowers the collective, and
+        # must not steepen the tilt), limited to MPC_TILTMAX_AIR; the collective gives the vertical
+        # acceleration along that tilt, at least MPC_THR_MIN
+        bx, by = -ax, -ay
+        bh = math.hypot(bx, by)
+        if bh > G * self._tan_tilt:
+            bx, by = bx * G * self._tan_tilt / bh, by * G * self._tan_tilt / bh
+        bn = math.sqrt(bx * bx + by * by + G * G)
+        bx, by, bz = bx / bn, by / bn, G / bn  # body z axis (down), NED
+        collective = max(p.mpc_thr_min, (p.mpc_thr_hover - az * self._hover_per_g) / bz)
+        tx, ty, tz = -bx * collective, -by * collective, -bz * collective
+        # saturation, vertical first but for MPC_THR_XY_MARG of horizontal thrust (a climb into a
+        # downdraft must not take all the thrust that holds the position)
+        th = math.hypot(tx, ty)
+        xy_kept = min(th, p.mpc_thr_xy_marg)
+        tz_max = math.sqrt(max(0.0, p.mpc_thr_max**2 - xy_kept * xy_kept))
+        self._sat_z = 1 if -tz >= tz_max else (-1 if collective <= p.mpc_thr_min else 0)
+        tz = max(tz, -tz_max)
+        th_max = math.sqrt(max(0.0, p.mpc_thr_max**2 - tz * tz))
+        if th > th_max:
+            k = th_max / th
+            tx, ty = tx * k, ty * k
+        # horizontal integrators after the saturations, with PX4's tracking anti-windup: the part of
+        # the demanded acceleration the thrust cannot produce (a wing-borne vehicle at MPC_THR_MIN,
+        # the tilt limit) is taken off the error, so the integrators do not wind up on it
+        px_, py_ = tx / self._hover_per_g, ty / self._hover_per_g  # the acceleration produced
+        if ax * ax + ay * ay > px_ * px_ + py_ * py_:
+            arw = 2.0 / p.mpc_xy_vel_p_acc
+            ex, ey = ex - arw * (ax - px_), ey - arw * (ay - py_)
         self._integ[0] += p.mpc_xy_vel_i_acc * ex * dt
         self._integ[1] += p.mpc_xy_vel_i_acc * ey * dt
         i_xy_max = self._tan_tilt * G  # an integrator beyond the tilt limit is wind-up
@@ -123,21 +159,6 @@ class McPositionControl:
         if ih > i_xy_max:
             self._integ[0] *= i_xy_max / ih
             self._integ[1] *= i_xy_max / ih
-        self._integ[2] = max(-G, min(G, self._integ[2]))
-        ax = p.mpc_xy_vel_p_acc * ex + self._integ[0] - p.mpc_xy_vel_d_acc * dvx
-        ay = p.mpc_xy_vel_p_acc * ey + self._integ[1] - p.mpc_xy_vel_d_acc * dvy
-        az = p.mpc_z_vel_p_acc * ez + self._integ[2] - p.mpc_z_vel_d_acc * dvz
-
-        # acceleration → normalised thrust vector, vertical first
-        tz = az * self._hover_per_g - p.mpc_thr_hover
-        self._sat_z = 1 if -tz >= p.mpc_thr_max else (-1 if -tz <= p.mpc_thr_min else 0)
-        tz = -max(p.mpc_thr_min, min(p.mpc_thr_max, -tz))
-        tx, ty = ax * self._hover_per_g, ay * self._hover_per_g
-        th = math.hypot(tx, ty)
-        th_max = min(-tz * self._tan_tilt, math.sqrt(max(0.0, p.mpc_thr_max**2 - tz * tz)))
-        if th > th_max:
-            k = th_max / th
-            tx, ty = tx * k, ty * k
         roll, pitch, thrust = _thrust_to_attitude((tx, ty, tz), yaw)
         return McAttitudeSetpoint(roll, pitch, yaw, thrust, (wx, wy, wz), (tx, ty, tz))
 

@@ -15,7 +15,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 from typing import TYPE_CHECKING, Any, TypeVar
 
-from .errors import AutopilotTypeError
+from .errors import AutopilotTypeError, ParameterError
 from .validation import ordered, param
 
 if TYPE_CHECKING:
@@ -169,6 +169,7 @@ class McPositionParams:
     mpc_thr_min: float = 0.12  # MPC_THR_MIN [0-1]
     mpc_thr_max: float = 1.0  # MPC_THR_MAX [0-1]
     mpc_tiltmax_air: float = 45.0  # MPC_TILTMAX_AIR [deg]
+    mpc_thr_xy_marg: float = 0.3  # MPC_THR_XY_MARG [0-1] horizontal thrust kept from the vertical demand
 
     def __post_init__(self) -> None:
         rules = {f.name: _NONNEG for f in fields(self)}
@@ -178,6 +179,7 @@ class McPositionParams:
         rules.update({n: {"lo": 0.0, "hi": 1.0} for n in ("mpc_thr_min", "mpc_thr_max")})
         rules["mpc_thr_hover"] = {"lo": 0.0, "lo_open": True, "hi": 1.0}
         rules["mpc_tiltmax_air"] = {"lo": 0.0, "lo_open": True, "hi": 89.0}
+        rules["mpc_thr_xy_marg"] = {"lo": 0.0, "hi": 0.5}
         _check(self, rules)
         o = type(self).__name__
         ordered(o, "mpc_thr_min", self.mpc_thr_min, "mpc_thr_hover", self.mpc_thr_hover, strict=True)
@@ -242,6 +244,27 @@ class VtolParams:
                 strict=True)
         ordered(o, "vt_f_tr_ol_tm", self.vt_f_tr_ol_tm, "vt_trans_timeout", self.vt_trans_timeout,
                 strict=True)
+
+
+@dataclass(frozen=True)
+class WeathervaneParams:
+    """Weathervane: in multicopter auto modes, yaw the nose into the relative wind (PX4 WV_*).
+
+    The tilt a hover needs against the wind shows where it blows from; the roll part of that tilt
+    (beyond ``wv_roll_min``) × ``wv_gain`` is the yaw rate that turns the nose toward it. PX4
+    ships WV_EN = 0; our airframe enables it (a quadplane's fin and wing make a crosswind or
+    tailwind hover fight a yaw moment the lift rotors cannot hold, docs/sim.md)."""
+
+    wv_en: int = 1  # WV_EN [0/1]
+    wv_gain: float = 1.0  # WV_GAIN [1/s] yaw rate per radian of roll setpoint beyond WV_ROLL_MIN
+    wv_roll_min: float = 1.0  # WV_ROLL_MIN [deg] roll setpoint that demands no yaw rate
+    wv_yrate_max: float = 90.0  # WV_YRATE_MAX [deg/s]
+
+    def __post_init__(self) -> None:
+        _check(self, {"wv_en": {"lo": 0.0, "hi": 1.0}, "wv_gain": {"lo": 0.0, "hi": 3.0},
+                      "wv_roll_min": {"lo": 0.0, "hi": 5.0}, "wv_yrate_max": {"lo": 0.0, "hi": 120.0}})
+        if isinstance(self.wv_en, bool) or self.wv_en not in (0, 1):
+            raise ParameterError(f"WeathervaneParams.wv_en must be 0 or 1, got {self.wv_en!r}")
 
 
 def _quadplane_airspeed() -> FwAirspeedParams:

@@ -212,3 +212,46 @@ def test_mixer_matches_the_coefficient_table_exactly():
         for row in rng.uniform(-1.0, 1.0, size=(3000, 4)):
             args = (0.5 + 0.7 * row[0], scale * row[1], scale * row[2], scale * row[3])
             assert mix_quad_x(*args) == _reference_mix(*args)
+
+
+# -- in wind: the wing carries weight, gusts saturate the thrust (PX4's decoupled attitude, the
+# horizontal thrust margin and the tracking anti-windup) ------------------------------------------
+
+def _first_step(ctl: McPositionControl, north_err: float, down_err: float):
+    """One step from rest (integrators empty, no derivative) with these position errors (m)."""
+    return ctl.step(DT, position=(0.0, 0.0, -80.0), velocity=(0.0, 0.0, 0.0),
+                    position_sp=(north_err, 0.0, -80.0 + down_err), yaw_sp=0.0)
+
+
+def test_the_tilt_comes_from_the_horizontal_acceleration_against_g_even_at_minimum_thrust():
+    # far above the setpoint (a wing lifting the vehicle): the collective is at MPC_THR_MIN, and the
+    # tilt must still be the one of the horizontal acceleration alone, atan(a_x / g)
+    p = McPositionParams(mpc_z_vel_p_acc=20.0)  # the 1.5 m/s descent then asks 30 m/s² down
+    sp = _first_step(McPositionControl(p), north_err=1.0, down_err=50.0)
+    a_x = p.mpc_xy_vel_p_acc * p.mpc_xy_p * 1.0  # PID on a zero velocity, first step
+    assert sp.pitch == pytest.approx(-math.atan(a_x / G), abs=1e-12)
+    assert math.hypot(*sp.thrust_vector) == pytest.approx(p.mpc_thr_min, abs=1e-12)
+
+
+def test_a_saturated_climb_keeps_mpc_thr_xy_marg_of_horizontal_thrust():
+    # far below the setpoint and 5 m off: the climb alone asks more than MPC_THR_MAX
+    for marg in (0.0, 0.3):
+        p = McPositionParams(mpc_z_vel_p_acc=20.0, mpc_thr_xy_marg=marg)
+        t = _first_step(McPositionControl(p), north_err=5.0, down_err=-50.0).thrust_vector
+        a_x = p.mpc_xy_vel_p_acc * p.mpc_xy_p * 5.0
+        wanted_h = math.sin(math.atan(a_x / G)) * p.mpc_thr_max  # more than either margin here
+        th = math.hypot(t[0], t[1])
+        assert math.sqrt(t[0] ** 2 + t[1] ** 2 + t[2] ** 2) == pytest.approx(p.mpc_thr_max, abs=1e-12)
+        assert th == pytest.approx(min(wanted_h, marg), abs=1e-12)
+
+
+def test_horizontal_integrators_do_not_wind_up_on_acceleration_the_thrust_cannot_give():
+    # held wing-borne (collective at MPC_THR_MIN) with a steady 1 m error for 20 s: without the
+    # anti-windup the integrator would add MPC_XY_VEL_I_ACC·0.95 m/s·20 s = 7.6 m/s² and tilt past
+    # 40°; with it the tilt never exceeds the proportional term's
+    p = McPositionParams()
+    ctl = McPositionControl(p)
+    a_p = p.mpc_xy_vel_p_acc * p.mpc_xy_p * 1.0
+    for _ in range(int(20.0 / DT)):
+        sp = _first_step(ctl, north_err=1.0, down_err=50.0)
+        assert -sp.pitch <= math.atan(a_p / G) + 1e-12

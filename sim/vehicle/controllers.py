@@ -58,6 +58,7 @@ class Controllers:
         # held loop outputs
         self.phase = -1
         self._mc_sp = (0.0, 0.0, 0.0, 0.0)  # roll, pitch, yaw, collective
+        self.mc_thrust_vector: Vec3 = (0.0, 0.0, 0.0)  # the MC position loop's last (NED, normalised)
         self._fw_sp = (0.0, 0.0)  # roll, pitch (FW_PSP_OFF is added by the attitude loop)
         self._pusher = 0.0
         self._mc_weight = 1.0  # the lift rotors' share through a transition
@@ -103,6 +104,7 @@ class Controllers:
         out = self.mc_position.step(dt, position=position, velocity=velocity, position_sp=position_sp,
                                     yaw_sp=yaw_sp, velocity_ff=velocity_ff, takeoff=takeoff)
         self._mc_sp = (out.roll, out.pitch, out.yaw, out.thrust)
+        self.mc_thrust_vector = out.thrust_vector
         self.set_phase(PHASE_MC)
 
     def fly_mc_attitude(self, attitude_sp: tuple[float, float, float, float]) -> None:

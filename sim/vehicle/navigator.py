@@ -14,12 +14,14 @@ from typing import NamedTuple
 from autopilot import wrap_pi
 from autopilot.lateral import G
 from autopilot.modes import Mode, VtolState
+from autopilot.weathervane import weathervane_yaw_rate
 from sim.aircraft import AircraftState
 from sim.vehicle.records import Vec3, VehicleParams
 
 __all__ = ["McSetpoint", "Navigator", "loiter_roll"]
 
 _ZERO3 = (0.0, 0.0, 0.0)
+WV_LEAD_RAD = 0.5  # [rad] how far the weathervane heading setpoint may lead the heading
 
 
 def loiter_roll(north: float, east: float, v_north: float, v_east: float, center: tuple[float, float],
@@ -151,6 +153,16 @@ class Navigator:
         if mode is Mode.LAND:
             return McSetpoint((sp[0], sp[1], pos[2]), (0.0, 0.0, self.params.mpc_land_speed), yaw, False)
         return McSetpoint(sp, _ZERO3, yaw, False)
+
+    def weathervane(self, dt: float, thrust_ned: Vec3, yaw: float) -> float:
+        """Turn the hover heading by the weathervane yaw rate over ``dt`` (s), from the last thrust
+        setpoint and the vehicle's ``yaw``; returns the new heading setpoint (rad)."""
+        rate = weathervane_yaw_rate(thrust_ned, yaw, self.params.weathervane)
+        if rate:
+            # a heading the rotors cannot follow is not run ahead of: at most WV_LEAD_RAD from yaw
+            lead = wrap_pi(self.hold_yaw + rate * dt - yaw)
+            self.hold_yaw = wrap_pi(yaw + max(-WV_LEAD_RAD, min(WV_LEAD_RAD, lead)))
+        return self.hold_yaw
 
     def loiter_roll(self, position: Vec3, velocity: Vec3) -> float:
         """The roll setpoint (rad) that flies the loiter circle (NAV_LOITER_RAD), within FW_R_LIM."""

@@ -14,6 +14,7 @@ from autopilot import (
     McPositionParams,
     TecsParams,
     VtolParams,
+    WeathervaneParams,
 )
 from autopilot.modes import LandedState, Mode, Result, VtolState
 from autopilot.validation import is_finite_number
@@ -101,6 +102,7 @@ class VehicleParams:
     mc_position: McPositionParams = field(default_factory=_default_mc_position)
     mc_attitude: McAttitudeParams = field(default_factory=McAttitudeParams)
     vtol: VtolParams = field(default_factory=VtolParams)
+    weathervane: WeathervaneParams = field(default_factory=WeathervaneParams)
     com_of_loss_t: float = 1.0  # COM_OF_LOSS_T [s] offboard setpoint timeout
     com_obl_rc_act: FailsafeAction = FailsafeAction.RTL  # COM_OBL_RC_ACT: what the timeout does
     of_stream_min_t: float = 0.5  # [s] stream age needed to enter OFFBOARD (no PX4 counterpart)
@@ -116,6 +118,7 @@ class VehicleParams:
     def __post_init__(self) -> None:
         kinds = {"tecs": TecsParams, "fw_attitude": FwAttitudeParams, "lateral": LateralParams,
                  "mc_position": McPositionParams, "mc_attitude": McAttitudeParams, "vtol": VtolParams,
+                 "weathervane": WeathervaneParams,
                  "com_obl_rc_act": FailsafeAction}
         for f in fields(self):
             v = getattr(self, f.name)

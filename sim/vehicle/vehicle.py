@@ -311,6 +311,8 @@ class Vehicle:
                 self._activate(Mode.LAND)
             if done is not None:
                 cmd.set_mode(done, why)
+            if not on_ground:  # PX4 weathervanes in the air, in the auto modes
+                yaw = nav.weathervane(dt, ctl.mc_thrust_vector, s.euler_rad[2])
         ctl.fly_mc_position(dt, pos, vel, sp, yaw, ff, takeoff)
 
     def _vtol_event(self, ev: VtolEvent, s: AircraftState) -> None:
