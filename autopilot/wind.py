@@ -8,6 +8,12 @@ converges to a steady wind within ``3 · tau_s`` (95 %), and the errors of the n
 (a few tenths of m/s in turns) average out over the turns a formation flies. Only the horizontal
 wind is estimated (the vertical is the model's weakest part: the angle of attack); samples below
 ``min_airspeed_m_s`` (hover, take-off) are ignored.
+
+Beside the estimate it keeps the samples' spread about it, :attr:`WindEstimator.sample_variance`:
+each sample's residual ``‖sample − estimate‖²`` (north and east, before the update) low-passed with
+the same ``tau_s``. It is the wind's variability (gusts, turbulence) plus the no-sideslip model's
+error as the samples see it, not the estimate's error variance (which is smaller by about
+``dt / (2 tau_s)`` for independent samples, and not known for correlated ones).
 """
 
 from __future__ import annotations
@@ -33,12 +39,19 @@ class WindEstimator:
 
     def reset(self) -> None:
         self._w: tuple[float, float] | None = None
+        self._var = 0.0
         self.samples = 0
 
     @property
     def wind_ned(self) -> tuple[float, float, float]:
         """The estimate (north, east, 0); zero before the first sample in flight."""
         return (0.0, 0.0, 0.0) if self._w is None else (self._w[0], self._w[1], 0.0)
+
+    @property
+    def sample_variance(self) -> float:
+        """The samples' spread about the estimate, north + east ((m/s)², see the module docstring);
+        0 before the second sample."""
+        return self._var
 
     def step(self, dt: float, velocity_ned: tuple[float, float, float], airspeed: float, pitch: float,
              heading: float) -> tuple[float, float, float]:
@@ -55,6 +68,8 @@ class WindEstimator:
             self._w = sample
         else:
             k = 1.0 - math.exp(-dt / self.tau_s)
-            self._w = (self._w[0] + k * (sample[0] - self._w[0]), self._w[1] + k * (sample[1] - self._w[1]))
+            rn, re = sample[0] - self._w[0], sample[1] - self._w[1]
+            self._var += k * (rn * rn + re * re - self._var)
+            self._w = (self._w[0] + k * rn, self._w[1] + k * re)
         self.samples += 1
         return self.wind_ned
