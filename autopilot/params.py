@@ -231,14 +231,22 @@ class VtolParams:
     vt_b_trans_ramp: float = 3.0  # VT_B_TRANS_RAMP [s] lift rotors ramp back in over this
     vt_b_trans_thr: float = 0.0  # VT_B_TRANS_THR [0-1] pusher throttle in back transition
     b_trans_done_arsp: float = 3.0  # [m/s] back transition ends early below this (no PX4 counterpart)
+    vt_elev_mc_lock: int = 1  # VT_ELEV_MC_LOCK [0/1] 1: control surfaces still in MC flight
+    # [-] surface command per unit of MC rate-loop torque with VT_ELEV_MC_LOCK = 0 (no PX4
+    # counterpart: PX4 sets it through the surfaces' effectiveness, CA_SV_CS*_TRQ_*)
+    mc_surface_gain: float = 5.0
 
     def __post_init__(self) -> None:
         rules = {f.name: _POS for f in fields(self)}
         rules.update({n: {"lo": 0.0, "hi": 1.0} for n in ("vt_f_trans_thr", "vt_b_trans_thr")})
         rules.update({n: _NONNEG for n in ("vt_psher_slew", "vt_b_trans_ramp", "b_trans_done_arsp",
                                            "vt_trans_min_tm")})
+        rules["vt_elev_mc_lock"] = {"lo": 0.0, "hi": 1.0}
+        rules["mc_surface_gain"] = {"lo": 0.0, "hi": 20.0}
         _check(self, rules)
         o = type(self).__name__
+        if self.vt_elev_mc_lock not in (0, 1):
+            raise ParameterError(f"{o}.vt_elev_mc_lock must be 0 or 1, got {self.vt_elev_mc_lock!r}")
         ordered(o, "vt_arsp_blend", self.vt_arsp_blend, "vt_arsp_trans", self.vt_arsp_trans, strict=True)
         ordered(o, "vt_trans_min_tm", self.vt_trans_min_tm, "vt_trans_timeout", self.vt_trans_timeout,
                 strict=True)

@@ -5,9 +5,14 @@ To hold a position in wind a multicopter tilts its thrust into the wind, so the 
 shows where the wind comes from without a wind estimate. Seen in the heading frame (NED rotated by
 the vehicle's yaw), the roll part of that tilt is the crosswind: the law yaws toward it at
 ``WV_GAIN · (roll − WV_ROLL_MIN)`` within ±WV_YRATE_MAX, and stops when the nose points into the
-wind (roll ≈ 0, tilt forward). A tail-into-wind hover (tilt straight back, roll 0) is an
-equilibrium of this law, but an unstable one: any crosswind component turns the nose away from
-it, and the fin's weathercock moment does the same (docs/sim.md).
+wind (roll ≈ 0, tilt forward).
+
+One departure from PX4: PX4's law has a second equilibrium, the tail into the wind (tilt straight
+back, roll 0). It is unstable, but in a steady wind with the control surfaces helping the yaw
+(VT_ELEV_MC_LOCK = 0) the simulated vehicle holds it exactly. So when the thrust leans back, the
+whole tilt angle (not its roll part) is the roll, signed by the side it leans to (right when it
+leans straight back): the nose turns round at the rate of a crosswind of the same tilt. The two
+agree where the lean is straight sideways, so the law stays continuous.
 """
 
 from __future__ import annotations
@@ -36,7 +41,11 @@ def weathervane_yaw_rate(thrust_ned: Vec3, yaw: float, params: WeathervaneParams
         return 0.0
     # the thrust's rightward component in the heading frame gives the roll setpoint
     right = -math.sin(psi) * tx + math.cos(psi) * ty
-    roll = math.asin(max(-1.0, min(1.0, right / mag)))
+    forward = math.cos(psi) * tx + math.sin(psi) * ty
+    if forward >= 0.0:
+        roll = math.asin(max(-1.0, min(1.0, right / mag)))
+    else:  # leaning back (wind from behind): the whole tilt, toward the side it leans (right if none)
+        roll = math.copysign(math.asin(min(1.0, math.hypot(right, forward) / mag)), right)
     lim = math.radians(p.wv_roll_min)
     excess = roll - lim if roll > lim else (roll + lim if roll < -lim else 0.0)
     rmax = math.radians(p.wv_yrate_max)

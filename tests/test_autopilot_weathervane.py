@@ -41,6 +41,18 @@ def test_a_nose_into_the_wind_tilt_asks_no_yaw_and_a_crosswind_turns_the_nose_in
     assert weathervane_yaw_rate(_tilted(math.radians(-8.0), 0.3), 0.3) < 0.0
 
 
+def test_a_tailwind_turns_the_nose_round_at_the_rate_of_its_whole_tilt() -> None:
+    # leaning straight back by 6°: PX4's law would ask nothing (roll 0); here the whole tilt counts
+    p = WeathervaneParams(wv_gain=1.0, wv_roll_min=1.0)
+    back = _tilted(0.0, 0.4, pitch=math.radians(6.0))
+    assert weathervane_yaw_rate(back, 0.4, p) == pytest.approx(math.radians(5.0), abs=1e-12)
+    # leaning back and to the left: the nose turns left, at the rate of the whole tilt
+    r, q = math.radians(-4.0), math.radians(3.0)
+    tilt = math.acos(math.cos(r) * math.cos(q))  # the angle between the thrust and the vertical
+    got = weathervane_yaw_rate(_tilted(r, 0.4, pitch=q), 0.4, p)
+    assert got == pytest.approx(-(tilt - math.radians(1.0)), abs=1e-12)
+
+
 def test_the_rate_is_clipped_to_wv_yrate_max_and_off_with_wv_en_0() -> None:
     p = WeathervaneParams(wv_gain=3.0, wv_yrate_max=10.0)
     t = _tilted(math.radians(40.0), 0.0)

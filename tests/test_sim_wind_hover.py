@@ -62,25 +62,27 @@ def _rms(e: np.ndarray) -> float:
 @pytest.mark.parametrize("to_deg", DIRECTIONS)
 def test_hovers_in_a_steady_10_m_s_wind_nose_into_it(to_deg: float) -> None:
     err, att, yaws = _hover(to_deg, None)
-    assert _rms(err) <= 2.0  # the bound (measured ≤ 0.14 m)
-    assert att.max() <= 15.0  # the bound (measured ≤ 6°)
+    assert _rms(err) <= 2.0  # the bound (measured ≤ 0.12 m)
+    assert att.max() <= 15.0  # the bound (measured ≤ 3.1°)
     # weathervane: the residual roll within WV_ROLL_MIN = 1° leaves the nose a few degrees off
-    # (a 1° lean holds the side force of a ~4° sideslip at 10 m/s); 15° is well clear of that
+    # (a 1° lean holds the side force of a ~4° sideslip at 10 m/s; measured ≤ 2°); 15° is clear of it
     assert _into_wind_error_deg(float(yaws[-1]), to_deg) <= 15.0
 
 
 @pytest.mark.parametrize("to_deg", DIRECTIONS)
-def test_hovers_within_2_m_in_light_turbulence(to_deg: float) -> None:
-    err, _, _ = _hover(to_deg, LIGHT)
-    assert _rms(err) <= 2.0  # measured ≤ 0.55 m over 3 seeds
+def test_hovers_within_2_m_and_15_degrees_in_light_turbulence(to_deg: float) -> None:
+    err, att, _ = _hover(to_deg, LIGHT)
+    assert _rms(err) <= 2.0  # measured ≤ 0.33 m over seeds 0-2
+    assert att.max() <= 15.0  # measured ≤ 7.6°
 
 
 @pytest.mark.parametrize("to_deg", DIRECTIONS)
-def test_holds_its_horizontal_position_within_2_m_in_moderate_turbulence(to_deg: float) -> None:
-    # horizontally only: vertically the wing's gust lift (±0.5 g per σ_w at 10 m/s) saturates the
-    # lift rotors at times and the height wanders by up to 3.4 m rms (docs/sim.md)
-    err, _, _ = _hover(to_deg, MODERATE)
-    assert _rms(err[:, :2]) <= 2.0  # measured ≤ 0.52 m over 3 seeds
+def test_holds_attitude_and_horizontal_position_in_moderate_turbulence(to_deg: float) -> None:
+    # horizontally only: vertically the wing's gust lift (±0.6 g per σ_w at 10 m/s) saturates the
+    # lift rotors at times and the height wanders, up to 2.75 m rms (docs/sim.md)
+    err, att, _ = _hover(to_deg, MODERATE)
+    assert _rms(err[:, :2]) <= 2.0  # measured ≤ 0.27 m over seeds 0-2
+    assert att.max() <= 15.0  # measured ≤ 8.1° (the surfaces help the rotors, VT_ELEV_MC_LOCK = 0)
 
 
 def _cycle(to_deg: float, turbulence: Turbulence | None) -> None:

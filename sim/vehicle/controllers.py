@@ -52,6 +52,7 @@ class Controllers:
         self._fw_pitch_offset = math.radians(p.fw_attitude.fw_psp_off)  # FW_PSP_OFF [rad]
         self._trans_pitch = math.radians(p.trans_pitch)
         self._v_trim = p.tecs.airspeed.fw_airspd_trim
+        self._surface_gain = 0.0 if p.vtol.vt_elev_mc_lock else p.vtol.mc_surface_gain
         self.vtol = VtolTransition(p.vtol, vtol_state)
         self.vtol_state = self.vtol.state
         self.want_fw = vtol_state is VtolState.FW  # the transition target: fixed-wing flight
@@ -181,7 +182,15 @@ class Controllers:
             r_sp, p_sp, y_sp, thr = self._mc_sp
             a = self.mc_attitude.step(self._dt_att, roll_sp=r_sp, pitch_sp=p_sp, yaw_sp=y_sp, thrust=thr,
                                       roll=roll, pitch=pitch, yaw=yaw, rates=(p, q, r))
-            ac.set_controls(0.0, 0.0, 0.0, a.motors, self._pusher)
+            if self._surface_gain:  # VT_ELEV_MC_LOCK = 0: the surfaces add the rate loops' torques
+                # (their effect grows with the dynamic pressure by itself; above trim airspeed the
+                # FW loops' scaling (trim/V)² keeps the gain from growing with it)
+                k = self._surface_gain * min(1.0, (self._v_trim / max(airspeed, 1e-3)) ** 2)
+                tq = a.torque
+                ac.set_controls(max(-1.0, min(1.0, k * tq[0])), max(-1.0, min(1.0, k * tq[1])),
+                                max(-1.0, min(1.0, k * tq[2])), a.motors, self._pusher)
+            else:
+                ac.set_controls(0.0, 0.0, 0.0, a.motors, self._pusher)
         elif ph == PHASE_TRANSITION:
             rates = (p, q, r)
             r_sp, p_sp, y_sp, thr = self._mc_sp

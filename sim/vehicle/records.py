@@ -91,6 +91,11 @@ def _default_mc_position() -> McPositionParams:
     return AirframeParams().mc_position
 
 
+def _default_vtol() -> VtolParams:
+    # the surfaces help the lift rotors in a windy hover (docs/sim.md, "Multicopter flight in wind")
+    return VtolParams(vt_elev_mc_lock=0)
+
+
 @dataclass(frozen=True)
 class VehicleParams:
     """The firmware's parameter set: the autopilot laws' sets with our airframe's measured values (as a
@@ -101,7 +106,7 @@ class VehicleParams:
     lateral: LateralParams = field(default_factory=LateralParams)
     mc_position: McPositionParams = field(default_factory=_default_mc_position)
     mc_attitude: McAttitudeParams = field(default_factory=McAttitudeParams)
-    vtol: VtolParams = field(default_factory=VtolParams)
+    vtol: VtolParams = field(default_factory=_default_vtol)
     weathervane: WeathervaneParams = field(default_factory=WeathervaneParams)
     com_of_loss_t: float = 1.0  # COM_OF_LOSS_T [s] offboard setpoint timeout
     com_obl_rc_act: FailsafeAction = FailsafeAction.RTL  # COM_OBL_RC_ACT: what the timeout does
