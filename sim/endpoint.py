@@ -18,7 +18,8 @@ What a client sees (PX4's encodings): HEARTBEAT (autopilot PX4, type standard VT
 main << 16 | sub << 24), SYS_STATUS with the pre-arm-check bit, ATTITUDE, ATTITUDE_QUATERNION,
 LOCAL_POSITION_NED (about this vehicle's own home, as each PX4 instance has its own local origin),
 GLOBAL_POSITION_INT, HOME_POSITION, EXTENDED_SYS_STATE, VFR_HUD, ALTITUDE, GPS_RAW_INT, TIMESYNC,
-ATTITUDE_TARGET (the setpoint held), AUTOPILOT_VERSION on request, PING replies, COMMAND_ACK to every
+ATTITUDE_TARGET (the setpoint held), WIND_COV (the vehicle's own wind estimate, while it has one:
+:mod:`sim.vehicle.estimator`), AUTOPILOT_VERSION on request, PING replies, COMMAND_ACK to every
 command addressed to it (with PX4's "Arming denied: …" STATUSTEXT when an arm is refused), the
 parameter protocol for the PX4-named parameters the stack uses (the airframe's read from the
 vehicle's own parameter set), and optional MAVLink 2 signing. Garbage never raises: it is dropped
@@ -106,6 +107,7 @@ class StreamRates:
     gps_raw_int: float = 8.0
     timesync: float = 10.0
     attitude_target: float = 10.0
+    wind_cov: float = 10.0  # while the vehicle has a wind estimate (PX4: while EKF2 estimates the wind)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -118,11 +120,12 @@ class StreamRates:
         """PX4 SITL's GCS link: MAVLink "normal" mode with the 50 Hz overrides of PX4's SITL start-up
         script (``px4-rc.mavlink``: ``mavlink stream -r 50`` for positions, attitudes and the
         attitude target), as measured on the PX4 SITL peer at real time (docs/mavlink.md); TIMESYNC
-        is not sent on that link."""
+        is not sent on that link. WIND_COV at the normal mode's 0.5 Hz (PX4's stream table; the peer,
+        on the ground, sends none to measure)."""
         return cls(heartbeat=1.0, sys_status=1.0, attitude=50.0, attitude_quaternion=50.0,
                    local_position_ned=50.0, global_position_int=50.0, home_position=0.5,
                    extended_sys_state=1.0, vfr_hud=4.0, altitude=1.0, gps_raw_int=5.0, timesync=0.0,
-                   attitude_target=50.0)
+                   attitude_target=50.0, wind_cov=0.5)
 
     def scaled(self, factor: float) -> StreamRates:
         """Every rate times ``factor`` (capped at 1000 Hz); the heartbeat stays at least 1 Hz."""
@@ -993,6 +996,17 @@ def _attitude_target(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_me
     return ep._mav.attitude_target_encode(_ms(s), mask, qq, 0.0, 0.0, 0.0, thrust)
 
 
+def _wind_cov(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message | None:
+    # PX4's stream (streams/WIND_COV.hpp): EKF2's horizontal wind, wind_z 0, var_horiz = the north +
+    # east variances, var_vert and both accuracies 0, wind_alt the vehicle's altitude AMSL; sent only
+    # when the estimator publishes a wind. Ours: the firmware's own estimator, never the air's truth
+    est = ep._vehicle.wind_estimator
+    w, var = est.wind_ned, est.variance_horiz
+    if w is None or var is None:
+        return None  # no estimate (no fixed-wing sample yet, or none for WIND_TIMEOUT_S): nothing to send
+    return ep._mav.wind_cov_encode(_us(s), w[0], w[1], 0.0, var, 0.0, s.alt_msl_m, 0.0, 0.0)
+
+
 def _autopilot_version(ep: VehicleEndpoint, s: VehicleState) -> mavlink.MAVLink_message:
     caps = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
             | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
@@ -1032,6 +1046,7 @@ STREAMS: Mapping[str, Stream] = MappingProxyType({st.name: st for st in (
     Stream("gps_raw_int", mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, "gps_raw_int", _gps_raw_int),
     Stream("timesync", mavlink.MAVLINK_MSG_ID_TIMESYNC, "timesync", _timesync),
     Stream("attitude_target", mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, "attitude_target", _attitude_target),
+    Stream("wind_cov", mavlink.MAVLINK_MSG_ID_WIND_COV, "wind_cov", _wind_cov),
     Stream("autopilot_version", mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, None, _autopilot_version),
 )})
 # the streams a rate governs, by MAVLink id (for SET_MESSAGE_INTERVAL / REQUEST_MESSAGE)

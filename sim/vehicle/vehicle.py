@@ -16,6 +16,7 @@ from sim.aircraft import Aircraft, AircraftState
 from sim.errors import SimDivergedError, VehicleParamError
 from sim.vehicle.commander import Commander
 from sim.vehicle.controllers import Controllers
+from sim.vehicle.estimator import VehicleWindEstimator
 from sim.vehicle.navigator import Navigator
 from sim.vehicle.offboard import OffboardSetpoints
 from sim.vehicle.records import CommandAck, Quat, Vec3, VehicleEvent, VehicleParams, VehicleState
@@ -66,6 +67,7 @@ class Vehicle:
         self.controllers = Controllers(aircraft, p, VtolState.FW if airborne_fw else VtolState.MC,
                                        dt_attitude=attitude_div * self._dt)
         self._params = p
+        self.wind_estimator = VehicleWindEstimator()  # from the sensed state, never the true wind
         if airborne_fw:
             self.navigator.start_loiter(self._pos, (s.vel_ned_m_s[0], s.vel_ned_m_s[1]), -self._pos[2],
                                         s.euler_rad[2])
@@ -116,6 +118,13 @@ class Vehicle:
     def events(self) -> tuple[VehicleEvent, ...]:
         return tuple(self.commander.events)
 
+    @property
+    def wind_estimate_ned(self) -> Vec3 | None:
+        """The firmware's own wind estimate (NED, m/s; :mod:`sim.vehicle.estimator`, from the sensed
+        state, not the air's truth); None without one (before its first fixed-wing sample, or 10 s after
+        its last)."""
+        return self.wind_estimator.wind_ned
+
     def step(self) -> None:
         """Advance one physics step, running the loops that are due first."""
         k = self._steps
@@ -123,6 +132,7 @@ class Vehicle:
         try:
             if k % self._position_div == 0:
                 self._estimate = s = ac.state()
+                self.wind_estimator.step(self._dt_position, s, self.controllers.vtol_state)
                 self._outer(s)
             if k % self._attitude_div == 0:
                 self.controllers.inner(*ac.attitude_rates())
