@@ -265,6 +265,10 @@ class GuidanceTick:
     e_c: np.ndarray  # (k, m) coordination error
     velocity_cmd_enu: np.ndarray  # (k, 3)
     substeps: int
+    # the wind each member was flown with (NED, m/s; (k, 3)) and where it came from ("vehicle": its own
+    # estimate, "client": the client's wind triangle); None and () when the plan is not wind-aware
+    wind_ned: np.ndarray | None = None
+    wind_source: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -308,7 +312,8 @@ class MissionClient:
         self._ticks: list[GuidanceTick] = []
         self._tau = np.asarray(plan.tau0, dtype=float).copy()
         self._ctl = [FwVelocityController(plan.lateral, plan.tecs) for _ in range(link.n)]
-        self._wind = [WindEstimator() for _ in range(link.n)]
+        self._wind = [WindEstimator() for _ in range(link.n)]  # flown when the vehicle reports no wind
+        self._wind_source: list[str | None] = [None] * link.n  # whose wind estimate each last flew with
         self._infeasible = [False] * link.n  # the last step's ground velocity could not be flown
         self._fields: dict[tuple[int, ...], g.GuidingField] = {}
         self._reason = ""  # why the team was lost, when a step can tell better than "no vehicle left"
@@ -635,13 +640,15 @@ class MissionClient:
         self._t_tick = now
         terms = fld.terms(np.concatenate([x, tau], axis=1))
         v_cmd = terms.xi_dot[:, : fld.d]
+        winds: list[Vec3] = []
         for row, (i, t) in enumerate(zip(members, tels, strict=True)):
             roll, pitch, yaw = t.euler_rad
             wind = None
             if self.plan.wind_aware:
-                if h > 0:
+                if h > 0:  # kept running: the fallback is warm when the vehicle's estimate goes quiet
                     self._wind[i].step(h, t.velocity_ned_m_s, t.airspeed_m_s, pitch, yaw)
-                wind = self._wind[i].wind_ned
+                wind = self._wind_flown(i, t)
+                winds.append(wind)
             out = self._ctl[i].step(max(h, 1e-3) if h > 0 else 1.0 / self.plan.guidance_hz,
                                     tuple(v_cmd[row]),
                                     heading=yaw, roll=roll, airspeed=t.airspeed_m_s, altitude=t.altitude_m,
@@ -655,10 +662,29 @@ class MissionClient:
                               f"of airspeed, outside [FW_AIRSPD_MIN, FW_AIRSPD_MAX]: flying the limit")
             self.link.set_attitude_target(i, out.q, out.thrust)
         if record:
-            tick = GuidanceTick(self.link.time_s, members, x, tau.copy(), terms.e_s, terms.e_c, v_cmd, subs)
+            tick = GuidanceTick(self.link.time_s, members, x, tau.copy(), terms.e_s, terms.e_c, v_cmd, subs,
+                                np.array(winds, dtype=float) if winds else None,
+                                tuple(str(self._wind_source[i]) for i in members) if winds else ())
             self._ticks.append(tick)
             if self._on_tick is not None:
                 self._on_tick(tick)
+
+    def _wind_flown(self, i: int, t: Telemetry) -> Vec3:
+        """The wind vehicle ``i`` is flown with: its own estimate when it reports one (PX4's WIND_COV,
+        the simulated firmware's in-process), else the client's wind triangle; each change of source
+        (and the first) goes to the events."""
+        own = t.wind_ned_m_s
+        source = "vehicle" if own is not None else "client"
+        if source != self._wind_source[i]:
+            if own is not None:
+                self._log(f"vehicle {i}: flying with the vehicle's own wind estimate "
+                          f"(now {own[0]:.1f} N, {own[1]:.1f} E m/s)")
+            else:
+                was = "no longer reported" if self._wind_source[i] is not None else "not reported"
+                self._log(f"vehicle {i}: the vehicle's wind estimate is {was}: flying with the client's "
+                          f"own (wind triangle, τ = {self._wind[i].tau_s:g} s)")
+            self._wind_source[i] = source
+        return own if own is not None else self._wind[i].wind_ned
 
     def integrate_tau(self, fld: g.GuidingField, x0: np.ndarray, vel: np.ndarray, tau: np.ndarray,
                        h: float) -> tuple[np.ndarray, int]:

@@ -355,7 +355,9 @@ class Runner:
                                   (float(tk.tau[row, 0]), float(tk.tau[row, 1])),
                                   _floats3(np.ravel(tk.e_s[row])),
                                   (float(tk.e_c[row, 0]), float(tk.e_c[row, 1])),
-                                  _floats3(tk.velocity_cmd_enu[row]))
+                                  _floats3(tk.velocity_cmd_enu[row]),
+                                  _floats3(tk.wind_ned[row]) if tk.wind_ned is not None else None,
+                                  tk.wind_source[row] if tk.wind_source else "")
         t_form = tk.time_s - self._t_formation0
         log.sample(tk.time_s, Stage.GUIDANCE.value, self.link.telemetry_all(), rec.setpoints, ticks,
                    t_formation=t_form)

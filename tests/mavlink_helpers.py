@@ -117,12 +117,14 @@ def run_sim_command(*args: str, timeout: float = 30.0) -> subprocess.CompletedPr
 @contextmanager
 def dngvf_sim(vehicles: int, base: int, speed: float, duration_s: float = 400.0,
               params: dict[str, float] | None = None, gcs: tuple[int, int] | None = None,
-              ) -> Iterator[subprocess.Popen[str]]:
+              wind: tuple[float, float, float] | None = None) -> Iterator[subprocess.Popen[str]]:
     """``dngvf sim`` in a subprocess, vehicle i on ``base + i`` (sending from ``base + vehicles + i``),
     with ``params`` set at start-up (``--param``), yielded once it says it is ready; terminated
     (killed if it does not stop) on exit. ``gcs=(port, local_port)`` gives its GCS link those (free)
-    ports; by default it has none (``--no-gcs``), so a test never sends to the real 14550."""
+    ports; by default it has none (``--no-gcs``), so a test never sends to the real 14550. ``wind``:
+    the steady wind (NED, m/s; ``--wind``)."""
     flags = [f"--param={k}={v}" for k, v in (params or {}).items()]
+    flags += [] if wind is None else ["--wind=" + ",".join(f"{x:g}" for x in wind)]  # "=": "-5,…" is no flag
     flags += ["--no-gcs"] if gcs is None else ["--gcs-port", str(gcs[0]), "--gcs-local-port", str(gcs[1])]
     srv = subprocess.Popen([sys.executable, "-m", "missions.cli", "sim", "--vehicles", str(vehicles),
                             "--port", str(base), "--local-port", str(base + vehicles), "--speed", str(speed),

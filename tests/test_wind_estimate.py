@@ -1,17 +1,29 @@
 """The vehicle's own wind estimate (issue 14): the simulated firmware's estimator (from its sensed
-state, never the air's truth) and WIND_COV on the wire as PX4 sends it."""
+state, never the air's truth), WIND_COV on the wire as PX4 sends it, ``Telemetry.wind_ned_m_s`` over
+both links, the client's choice between the vehicle's estimate and its own, and the logs."""
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import math
+import socket
+import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from mavlink_helpers import Gcs, free_port_block
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.modes import VtolState
+from missions.config.flight import FlightMission, load_flight, resolve_mission
+from missions.link import InProcessLink
+from missions.link.base import Telemetry
+from missions.link.mavlink import CLIENT_STREAM_RATES, WIND_STALE_S, MavlinkLink
+from missions.logs import CSV_COLUMNS
+from missions.runner import Runner, make_world
 from sim.aircraft import Aircraft, AircraftState
 from sim.endpoint import EndpointConfig, StreamRates, VehicleEndpoint
 from sim.vehicle.estimator import WIND_TIMEOUT_S, VehicleWindEstimator
@@ -131,6 +143,7 @@ def test_a_vehicle_on_the_ground_in_a_breeze_has_no_estimate() -> None:
     world = World(WorldConfig(wind_ned_m_s=(9.0, 0.0, 0.0)))  # on its skids, disarmed, 9 m/s of air
     world.run_until(2.0)
     assert world.vehicle(0).wind_estimate_ned is None
+    assert InProcessLink(world).telemetry(0).wind_ned_m_s is None  # type: ignore[union-attr]
 
 
 # ------------------------------------------------------------------------------ WIND_COV on the wire
@@ -217,3 +230,193 @@ def test_wind_cov_rate_is_settable_and_silent_without_an_estimate(rig_in_wind: _
         assert ground.wind_covs() == [] and any(m.get_type() == "HEARTBEAT" for m in ground.gcs.msgs)
     finally:
         ground.close()
+
+
+# ------------------------------------------------------------------------------ the links
+class _FakePx4:
+    """A raw pymavlink peer as system 1 on a free port, sending what the test tells it to."""
+
+    def __init__(self, link_port: int) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.mav = mavlink.MAVLink(None, 1, 1)
+        self.to = ("127.0.0.1", link_port)
+
+    def send(self, msg: mavlink.MAVLink_message) -> None:
+        self.sock.sendto(msg.pack(self.mav), self.to)
+
+    def position(self, t_s: float) -> None:
+        self.send(self.mav.global_position_int_encode(int(t_s * 1000), 473977420, 85455940, 568000, 80000,
+                                                      1500, 0, 0, 0))
+
+    def wind(self, n: float, e: float) -> None:
+        self.send(self.mav.wind_cov_encode(0, n, e, 0.0, 0.1, 0.0, 568.0, 0.0, 0.0))
+
+
+def _until(link: MavlinkLink, heard: float, wind: Vec3 | None) -> None:
+    """Pump until the position stamped ``heard`` (s) has been taken in, then check the wind."""
+    end = time.monotonic() + 0.5  # loopback delivers within a millisecond or two
+    while time.monotonic() < end:
+        link.pump()
+        t = link.telemetry(0)
+        if t is not None and t.time_s >= heard and t.wind_ned_m_s == wind:
+            return
+        time.sleep(0.001)
+    raise AssertionError(f"telemetry at {heard} s with wind {wind} not seen: {link.telemetry(0)}")
+
+
+def test_the_mavlink_link_keeps_the_last_wind_cov_until_it_is_stale() -> None:
+    # link time is the vehicle's (GLOBAL_POSITION_INT's time_boot_ms; a WIND_COV is dated when heard):
+    # the wind heard at t ≈ 0 is kept while the link's clock is within WIND_STALE_S of it (the clock
+    # runs at most 0.5 s ahead of the freshest stamp, and this test takes milliseconds of wall time)
+    assert mavlink.MAVLINK_MSG_ID_WIND_COV in CLIENT_STREAM_RATES and WIND_STALE_S == 5.0
+    port = free_port_block(1)
+    link = MavlinkLink(1, ports=(port,))
+    v = _FakePx4(port)
+    try:
+        v.position(0.0)
+        _until(link, 0.0, None)  # no WIND_COV yet
+        v.wind(3.0, -2.0)
+        v.position(0.05)
+        _until(link, 0.05, (3.0, -2.0, 0.0))  # exact in float32
+        v.send(v.mav.wind_cov_encode(0, math.nan, math.nan, 0.0, 0.0, 0.0, math.nan, 0.0, 0.0))
+        v.position(4.4)  # < 4.9 s after it, and a NaN wind (PX4's "unknown") changes nothing
+        _until(link, 4.4, (3.0, -2.0, 0.0))
+        v.position(5.6)  # > 5 s after it: stale
+        _until(link, 5.6, None)
+        v.wind(1.0, 0.5)
+        _until(link, 5.6, (1.0, 0.5, 0.0))  # heard again
+    finally:
+        link.close()
+        v.sock.close()
+
+
+def test_the_in_process_link_reports_the_firmwares_estimate() -> None:
+    world = World(WorldConfig(placements=(Placement(), Placement(north_m=300.0, alt_agl_m=80.0,
+                                                                 airspeed_m_s=15.0, pitch_deg=3.4)),
+                              wind_ned_m_s=(-3.0, 0.0, 0.0)))
+    link = InProcessLink(world)
+    link.advance(2.0)
+    ground, flying = link.telemetry(0), link.telemetry(1)
+    assert ground is not None and flying is not None
+    assert ground.wind_ned_m_s is None  # on the ground: none, as over MAVLink (no WIND_COV)
+    assert flying.wind_ned_m_s == world.vehicle(1).wind_estimate_ned and flying.wind_ned_m_s is not None
+
+
+# ------------------------------------------------------------------------------ client and logs
+def _mission(wind: Vec3) -> FlightMission:
+    return load_flight(resolve_mission("sitl_8vtol")).with_overrides(vehicles=1, duration_s=6.0,
+                                                                       wind_ned_m_s=wind)
+
+
+class _NoWindLink(InProcessLink):
+    """An in-process link to vehicles that send no wind estimate (as a PX4 without WIND_COV)."""
+
+    def telemetry(self, i: int) -> Telemetry | None:
+        t = super().telemetry(i)
+        return None if t is None else dataclasses.replace(t, wind_ned_m_s=None)
+
+
+def _rows(out: Path) -> list[dict[str, str]]:
+    with (out / "log.csv").open(newline="") as fh:
+        rd = csv.DictReader(fh)
+        assert tuple(rd.fieldnames or ()) == CSV_COLUMNS
+        return list(rd)
+
+
+def test_the_client_flies_the_vehicles_estimate_and_logs_it(tmp_path: Path) -> None:
+    m = _mission((0.0, 4.0, 0.0))
+    link = InProcessLink(make_world(m))
+    truth: dict[float, Vec3 | None] = {}  # the firmware's estimate at each log sample
+
+    def sampled(t: float, stage: object) -> None:
+        truth[round(t, 3)] = link.world.vehicle(0).wind_estimate_ned
+
+    out = tmp_path / "run"
+    assert Runner(m, link, out, on_sample=sampled).run().status.value == "complete"
+    rows = _rows(out)
+    assert {"wind_n_m_s", "wind_e_m_s", "wind_source"} <= set(CSV_COLUMNS)
+    ticks = [r for r in rows if r["t_formation_s"]]
+    assert len(ticks) >= 25  # 6 s at 5 Hz
+    for r in rows:
+        w = truth[round(float(r["time_s"]), 3)]
+        if w is None:  # take-off and most of the transition: no estimate yet, empty cells
+            assert (r["wind_n_m_s"], r["wind_e_m_s"], r["wind_source"]) == ("", "", "")
+        else:  # the firmware's estimate, flown at the ticks: 4 decimals in the CSV
+            assert r["wind_source"] == "vehicle"
+            assert float(r["wind_n_m_s"]) == pytest.approx(w[0], abs=5e-5)
+            assert float(r["wind_e_m_s"]) == pytest.approx(w[1], abs=5e-5)
+    assert all(r["wind_source"] == "vehicle" for r in ticks)
+    assert all(not r["wind_source"] for r in rows if r["stage"] == "takeoff")  # hovering: none
+    events = (out / "events.log").read_text().splitlines()
+    assert sum("flying with the vehicle's own wind estimate" in e for e in events) == 1
+    assert not any("flying with the client's own" in e for e in events)
+    # the encoded tlog: a WIND_COV per log sample once the vehicle has an estimate, the CSV's values
+    by_t = {round(float(r["time_s"]), 3): r for r in rows}
+    mlog = mavutil.mavlink_connection(str(out / "vehicle0.tlog"))
+    covs = []
+    while (msg := mlog.recv_match(type="WIND_COV")) is not None:
+        covs.append(msg)
+    assert len(covs) == sum(1 for r in rows if r["wind_source"]) and covs
+    for c in covs:
+        r = by_t[round(c.time_usec * 1e-6, 3)]
+        assert f"{c.wind_x:.4f}" == r["wind_n_m_s"] and f"{c.wind_y:.4f}" == r["wind_e_m_s"]
+        assert (c.wind_z, c.var_vert) == (0.0, 0.0)
+
+
+def test_without_the_vehicles_estimate_the_client_flies_its_own(tmp_path: Path) -> None:
+    m = _mission((0.0, 4.0, 0.0))
+    world = make_world(m)
+    out = tmp_path / "run"
+    assert Runner(m, _NoWindLink(world), out).run().status.value == "complete"
+    rows = _rows(out)
+    ticks = [r for r in rows if r["t_formation_s"]]
+    assert ticks and all(r["wind_source"] == "client" for r in ticks)
+    assert all(r["wind_source"] == "" for r in rows if not r["t_formation_s"])  # nothing reported
+    # the client's wind triangle: its own numbers, not the firmware's (which it never saw)
+    own = world.vehicle(0).wind_estimate_ned
+    assert own is not None
+    last = ticks[-1]
+    assert (float(last["wind_n_m_s"]), float(last["wind_e_m_s"])) != pytest.approx(own[:2], abs=1e-3)
+    assert 0.0 < float(last["wind_e_m_s"]) < 4.5  # under way toward the 4 m/s east
+    events = (out / "events.log").read_text()
+    assert events.count("the vehicle's wind estimate is not reported: flying with the client's own") == 1
+    assert "flying with the vehicle's own" not in events
+    mlog = mavutil.mavlink_connection(str(out / "vehicle0.tlog"))
+    assert mlog.recv_match(type="WIND_COV") is None  # the vehicle reported none: none recorded
+
+
+@pytest.mark.slow
+def test_over_mavlink_the_raw_tlog_carries_the_vehicles_wind_cov(tmp_path: Path) -> None:
+    """``dngvf sim --wind`` and ``dngvf run --endpoint``: the vehicle's WIND_COV (at the 2 Hz the link
+    asks) is on the wire once it flies fixed-wing, pymavlink reads it from the raw tlog, and what the
+    client flew at every tick is one of those messages."""
+    from mavlink_helpers import dngvf_sim
+
+    from missions.cli import main
+
+    base, speed = free_port_block(2), 4.0  # 1 vehicle at 4x: well within what the server keeps up
+    out = tmp_path / "udp"
+    with dngvf_sim(1, base, speed, params={"COM_OF_LOSS_T": speed * 1.0}, wind=(0.0, 4.0, 0.0)):
+        assert main(["run", "sitl_8vtol", "--out", str(out), "--vehicles", "1", "--duration", "6", "--quiet",
+                     "--endpoint", f"udp://127.0.0.1:{base}"]) == 0
+    mlog = mavutil.mavlink_connection(str(out / "vehicle0.tlog"))
+    covs, fw_seen, cov_before_fw = [], False, False
+    while (msg := mlog.recv_match()) is not None:
+        if msg.get_srcSystem() != 1:
+            continue
+        if msg.get_type() == "EXTENDED_SYS_STATE" and msg.vtol_state == mavlink.MAV_VTOL_STATE_FW:
+            fw_seen = True
+        elif msg.get_type() == "WIND_COV":
+            cov_before_fw |= not fw_seen
+            covs.append(msg)
+    assert covs and not cov_before_fw  # none before the vehicle flew fixed-wing
+    span_s = (covs[-1].time_usec - covs[0].time_usec) * 1e-6
+    assert (len(covs) - 1) / span_s == pytest.approx(CLIENT_STREAM_RATES[mavlink.MAVLINK_MSG_ID_WIND_COV],
+                                                     rel=0.02)  # on the vehicle's own clock
+    assert all((c.wind_z, c.var_vert, c.horiz_accuracy, c.vert_accuracy) == (0, 0, 0, 0) for c in covs)
+    sent = {(f"{c.wind_x:.4f}", f"{c.wind_y:.4f}") for c in covs}
+    ticks = [r for r in _rows(out) if r["t_formation_s"]]
+    assert ticks and all(r["wind_source"] == "vehicle" for r in ticks)
+    assert all((r["wind_n_m_s"], r["wind_e_m_s"]) in sent for r in ticks)
+    assert "flying with the vehicle's own wind estimate" in (out / "events.log").read_text()

@@ -81,6 +81,9 @@ class Telemetry:
     mode_time_s: float | None = None
     # the vehicle's own pre-arm verdict (SYS_STATUS's pre-arm-check health bit); None: not reported
     ready_to_arm: bool | None = None
+    # the vehicle's own wind estimate (NED, m/s: where the air moves to; WIND_COV over MAVLink); None
+    # when the vehicle sends none (not yet, or not lately: see the links)
+    wind_ned_m_s: Vec3 | None = None
 
     @property
     def mode_heard_s(self) -> float:

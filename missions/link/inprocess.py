@@ -53,7 +53,8 @@ class InProcessLink(Link):
             s = w.state(i)
             self._tel[i] = Telemetry(s.time_s, s.position_ned_m, s.velocity_ned_m_s, s.euler_rad,
                                      s.airspeed_m_s, s.lat_deg, s.lon_deg, s.alt_msl_m, s.vtol_state,
-                                     s.landed_state, s.mode, s.armed)
+                                     s.landed_state, s.mode, s.armed,
+                                     wind_ned_m_s=w.vehicle(i).wind_estimate_ned)  # None without one
 
     def _step(self, dt: float) -> None:
         w = self.world

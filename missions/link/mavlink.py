@@ -48,6 +48,10 @@ CLIENT_STREAM_RATES: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_VFR_HUD: 10.0,  # airspeed
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
     mavlink.MAVLINK_MSG_ID_SYS_STATUS: 2.0,  # pre-arm verdict
+    # the vehicle's wind estimate, a slow quantity (``dngvf sim``'s is a τ = 10 s low-pass): at 2 Hz a
+    # held value is at most 0.5 s (5 % of τ) old, WIND_STALE_S (5 s) passes only after 10 lost
+    # messages, and 8 vehicles add 16 messages/s (PX4 sends it at 10 Hz on this link by default)
+    mavlink.MAVLINK_MSG_ID_WIND_COV: 2.0,
     mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.0,  # 0: off
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.0,  # each PX4 has its own origin: unused
     mavlink.MAVLINK_MSG_ID_ALTITUDE: 0.0,
@@ -55,6 +59,10 @@ CLIENT_STREAM_RATES: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.0,
     mavlink.MAVLINK_MSG_ID_TIMESYNC: 0.0,  # the vehicles' stamps keep the clock
 }
+
+# a vehicle's wind estimate not refreshed by a WIND_COV for this long (link time, s) is dropped from
+# its telemetry (None: the client falls back on its own estimator)
+WIND_STALE_S = 5.0
 
 _SIM_TO_PX4_CMD = {Mode.HOLD: Px4Mode.AUTO_LOITER, Mode.OFFBOARD: Px4Mode.OFFBOARD,
                    Mode.RTL: Px4Mode.AUTO_RTL, Mode.LAND: Px4Mode.AUTO_LAND}
@@ -87,6 +95,8 @@ class _Peer:
         self.ready: bool | None = None  # SYS_STATUS pre-arm check (None: not reported)
         self.booting = False  # HEARTBEAT system_status UNINIT, BOOT or CALIBRATING: not ready to arm
         self.no_such_param: set[str] = set()  # names answered with PARAM_ERROR (does not exist)
+        self.wind: Vec3 | None = None  # the last WIND_COV's wind (NED, m/s) ...
+        self.wind_t = -math.inf  # ... and the link time it was heard
         self.tel: Telemetry | None = None
         self.bad = 0
 
@@ -299,9 +309,17 @@ class MavlinkLink(Link):
             p.params[m.param_id] = param_value(m.param_value, m.param_type)
         elif kind == "PARAM_ERROR":  # PX4: a name it does not have (MAV_PARAM_ERROR_DOES_NOT_EXIST)
             p.no_such_param.add(str(m.param_id))
+        elif kind == "WIND_COV":
+            if math.isfinite(m.wind_x) and math.isfinite(m.wind_y):  # NaN: PX4's "unknown"
+                wz = float(m.wind_z) if math.isfinite(m.wind_z) else 0.0
+                p.wind, p.wind_t = (float(m.wind_x), float(m.wind_y), wz), t  # telemetry() takes it in
         elif kind == "STATUSTEXT":
             if len(p.texts) < 256:  # nobody reading them must not grow without bound
                 p.texts.append((t, int(m.severity), str(m.text)))
+
+    def _wind(self, p: _Peer) -> Vec3 | None:
+        """Vehicle ``p``'s last WIND_COV wind, None if none was heard within WIND_STALE_S."""
+        return p.wind if self.time_s - p.wind_t <= WIND_STALE_S else None
 
     def _update(self, p: _Peer) -> None:
         g = p.global_position
@@ -310,7 +328,7 @@ class MavlinkLink(Link):
         n, e, d = self.origin.to_ned(lat, lon, alt)
         p.tel = Telemetry(p.global_position_t, (n, e, d), (g.vx / 100.0, g.vy / 100.0, g.vz / 100.0), p.att,
                           p.airspeed, lat, lon, alt, p.vtol, p.landed, p.mode, p.armed, p.hb_t,
-                          p.ready_to_arm)
+                          p.ready_to_arm, self._wind(p))
 
     def telemetry(self, i: int) -> Telemetry | None:
         p = self._peers[self._check(i)]
@@ -318,8 +336,9 @@ class MavlinkLink(Link):
         if t is not None and (t.mode is not p.mode or t.mode_time_s != p.hb_t or t.armed != p.armed
                               or t.vtol_state is not p.vtol
                               or t.landed_state is not p.landed or t.euler_rad != p.att
-                              or t.ready_to_arm is not p.ready_to_arm):
-            self._update(p)  # newer heartbeat/state/attitude than the last position
+                              or t.ready_to_arm is not p.ready_to_arm
+                              or t.wind_ned_m_s != self._wind(p)):
+            self._update(p)  # newer heartbeat/state/attitude/wind than the last position (or a stale wind)
         return p.tel
 
     def heartbeat_heard(self, i: int) -> bool:

@@ -3,10 +3,13 @@
 * ``vehicle<i>.tlog`` per vehicle: MAVLink 2 frames as a ground station records them, each preceded by
   its 8-byte big-endian timestamp (µs since the Unix epoch); readable by pymavlink's ``mavutil`` and
   ``mavlogdump.py``. Frames: HEARTBEAT and EXTENDED_SYS_STATE (1 Hz), GLOBAL_POSITION_INT,
-  LOCAL_POSITION_NED, ATTITUDE, VFR_HUD, ATTITUDE_TARGET (the setpoint sent), and during formation
-  NAMED_VALUE_FLOAT ``es``, ``ec1``, ``ec2``, ``tau1``, ``tau2``. System id = vehicle + 1.
-* ``log.csv``: one row per vehicle per sample (:data:`CSV_COLUMNS`).
-* ``events.log``: the mission sequence's events.
+  LOCAL_POSITION_NED, ATTITUDE, VFR_HUD, ATTITUDE_TARGET (the setpoint sent), WIND_COV (the vehicle's
+  own wind estimate, while it reports one), and during formation NAMED_VALUE_FLOAT ``es``, ``ec1``,
+  ``ec2``, ``tau1``, ``tau2``. System id = vehicle + 1. Over MAVLink (``raw_tlog``) the frames as they
+  went over the wire instead, the vehicle's own WIND_COV among them.
+* ``log.csv``: one row per vehicle per sample (:data:`CSV_COLUMNS`; the wind flown and its source in
+  ``wind_n_m_s``, ``wind_e_m_s``, ``wind_source``).
+* ``events.log``: the mission sequence's events (the wind source of each vehicle among them).
 * ``summary.json``: written when the run starts (``complete: false``), at every change of flight stage,
   when the formation phase starts, every ~10 s of flight, and at the end; an interrupted run leaves
   it with ``complete: false`` and ``status`` saying why.

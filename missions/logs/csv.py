@@ -19,6 +19,7 @@ CSV_COLUMNS: tuple[str, ...] = (
     "north_m", "east_m", "down_m", "vn_m_s", "ve_m_s", "vd_m_s",
     "roll_deg", "pitch_deg", "yaw_deg", "airspeed_m_s", "lat_deg", "lon_deg", "alt_msl_m",
     "roll_sp_deg", "pitch_sp_deg", "yaw_sp_deg", "thrust_sp",
+    "wind_n_m_s", "wind_e_m_s", "wind_source",  # the wind estimate in use (see CsvLog.row)
     "vx_cmd_m_s", "vy_cmd_m_s", "vz_cmd_m_s",  # the field's velocity χ̂^ph, ENU
     "x_m", "y_m", "z_m", "tau1", "tau2",  # ξ: position in the field's frame (ENU) and τ
     "es_x_m", "es_y_m", "es_z_m", "es_m", "ec1", "ec2",
@@ -54,7 +55,12 @@ class CsvLog:
 
     def row(self, t: float, t_form: float | None, i: int, stage: str, tel: Telemetry,
             sp: Setpoint | None, tk: TickSample | None) -> None:
-        """Queue vehicle ``i``'s row at link time ``t`` (``t_form``: seconds of formation flight)."""
+        """Queue vehicle ``i``'s row at link time ``t`` (``t_form``: seconds of formation flight).
+
+        The wind columns: at a guidance tick of a wind-aware plan, the wind the client flew the vehicle
+        with and its source (``vehicle``: the vehicle's own estimate, ``client``: the client's wind
+        triangle); in any other row the vehicle's own estimate if it reports one (``vehicle``); else
+        empty."""
         n, e, d = tel.position_ned_m
         vn, ve, vd = tel.velocity_ned_m_s
         r, p, y = (math.degrees(a) for a in tel.euler_rad)
@@ -67,6 +73,12 @@ class CsvLog:
             row += [_f(sr), _f(spp), _f(sy), _f(sp.thrust)]
         else:
             row += [""] * 4
+        if tk is not None and tk.wind_ned is not None:
+            row += [_f(tk.wind_ned[0]), _f(tk.wind_ned[1]), tk.wind_source]
+        elif tel.wind_ned_m_s is not None:
+            row += [_f(tel.wind_ned_m_s[0]), _f(tel.wind_ned_m_s[1]), "vehicle"]
+        else:
+            row += [""] * 3
         if tk is not None:
             row += [_f(x) for x in tk.velocity_cmd_enu] + [_f(x) for x in tk.position_enu_m]
             row += [_f(x, ".6f") for x in tk.tau] + [_f(x) for x in tk.e_s] + [_f(tk.e_s_norm)]

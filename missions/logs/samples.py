@@ -33,6 +33,10 @@ class TickSample:
     e_s: tuple[float, float, float]
     e_c: tuple[float, float]
     velocity_cmd_enu: tuple[float, float, float]
+    # the wind the vehicle was flown with (NED, m/s) and its source ("vehicle" or "client"); None and
+    # "" when the plan is not wind-aware
+    wind_ned: tuple[float, float, float] | None = None
+    wind_source: str = ""
 
     @property
     def e_s_norm(self) -> float:

@@ -62,8 +62,10 @@ class TlogWriter:
 
     def record(self, t: float, tel: Telemetry, sp: Setpoint | None, tk: TickSample | None) -> None:
         """Queue one log sample's frames: HEARTBEAT and EXTENDED_SYS_STATE (1 Hz), GLOBAL_POSITION_INT,
-        LOCAL_POSITION_NED, ATTITUDE, VFR_HUD, ATTITUDE_TARGET (the setpoint ``sp`` sent) and, at a
-        guidance tick ``tk``, NAMED_VALUE_FLOAT ``es``, ``ec1``, ``ec2``, ``tau1``, ``tau2``."""
+        LOCAL_POSITION_NED, ATTITUDE, VFR_HUD, ATTITUDE_TARGET (the setpoint ``sp`` sent), WIND_COV
+        (the vehicle's own wind estimate, when it reports one: as PX4 sends it, wind_z, var_vert and
+        the accuracies 0; var_horiz 0 too, the telemetry carries no variance) and, at a guidance tick
+        ``tk``, NAMED_VALUE_FLOAT ``es``, ``ec1``, ``ec2``, ``tau1``, ``tau2``."""
         mav = self._mav
         ms = int(t * 1000) & 0xFFFFFFFF
         if t >= self._hb_next:
@@ -92,6 +94,9 @@ class TlogWriter:
                                          max(0, min(100, thr)), tel.alt_msl_m, -vd))
         if sp is not None:
             self.write(t, mav.attitude_target_encode(ms, 0b0000_0111, sp.q_wxyz, 0.0, 0.0, 0.0, sp.thrust))
+        if tel.wind_ned_m_s is not None:
+            wn, we, _ = tel.wind_ned_m_s
+            self.write(t, mav.wind_cov_encode(int(t * 1e6), wn, we, 0.0, 0.0, 0.0, tel.alt_msl_m, 0.0, 0.0))
         if tk is not None:
             for name, val in (("es", tk.e_s_norm), ("ec1", tk.e_c[0]), ("ec2", tk.e_c[1]),
                               ("tau1", tk.tau[0]), ("tau2", tk.tau[1])):
