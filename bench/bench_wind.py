@@ -1,12 +1,13 @@
-"""The 8-VTOL mission in steady wind, with and without the wind-aware controller (in-process).
+"""The 8-VTOL mission in steady wind with light turbulence, GVF against DNGVF (in-process).
 
-    PYTHONPATH=. python bench/bench_wind.py [--field dngvf|gvf] [--duration S] [--out DIR]
+    PYTHONPATH=. python bench/bench_wind.py [--duration S] [--seed N] [--speeds 0,3,5,8] [--vc V]
+                                            [--out DIR]
 
-For each wind (NED, m/s: none, 4 north, 3 east, 5 west) the mission flies twice: the client's
-``MissionPlan.wind_aware`` off (the field's ground velocity flown as heading and airspeed, the
-paper's law) and on (the air-relative velocity χ̂^ph − w with each vehicle's wind estimate,
-docs/autopilot.md); prints avg‖e_s‖, avg|e_c1|, avg|e_c2|, max bank, min airspeed, min distance and
-whether every vehicle flew to the end. Not a test: it only prints.
+Every cell: a wind of each speed blowing to north, east, south and west (the calm one once), with
+JSBSim's MIL-F-8785C turbulence for W20 = 15 kt ("light"), flown by both fields with the wind-aware
+controller (``MissionPlan.wind_aware``, the vehicle's own wind estimate). Prints avg‖e_s‖, avg|e_c1|,
+avg|e_c2|, max bank, min airspeed, min distance, whether every vehicle flew to the end, and
+whether DNGVF is below GVF on all three averages. Not a test: it only prints.
 """
 
 from __future__ import annotations
@@ -16,32 +17,59 @@ import dataclasses
 import tempfile
 from pathlib import Path
 
-from missions.config.flight import load_flight, resolve_mission
+from missions.config.flight import TurbulenceKind, load_flight, resolve_mission
 from missions.config.kinds import FieldKind
 from missions.runner import Runner, make_link
 
-WINDS = ((0.0, 0.0, 0.0), (4.0, 0.0, 0.0), (0.0, 3.0, 0.0), (0.0, -5.0, 0.0))
+KT = 0.514444  # [m/s]
+# JSBSim keys MIL-F-8785C on the height above sea level: over our origin (488 m) an 80 m flight is
+# at ~1860 ft, in its blend toward the high-altitude table; index 1 with W20 = 15 kt gives
+# σ_u,v ≈ 0.4-0.7 and σ_w ≈ 0.5-0.8 m/s there (measured, docs/sim.md), about the specification's
+# light air at 80 m (σ_u = 1.1, σ_w = 0.77 m/s); index 3 would give ~2 m/s, more than moderate
+SEVERITY = 1
+TO = {"N": (1.0, 0.0), "E": (0.0, 1.0), "S": (-1.0, 0.0), "W": (0.0, -1.0)}  # where the wind blows to
 KEYS = ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min_distance_m")
+
+
+def fly(field: FieldKind, wind: tuple[float, float, float], duration: float, seed: int, out: Path,
+        vc: float | None = None) -> dict:
+    m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(
+        duration_s=duration, wind_ned_m_s=wind, field=field, seed=seed)
+    m = dataclasses.replace(m, turbulence=TurbulenceKind.MILSPEC, turbulence_wind_m_s=15 * KT,
+                            turbulence_severity=SEVERITY, vc=m.vc if vc is None else vc)
+    return Runner(m, make_link(m), out).run().summary
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--field", choices=[f.value for f in FieldKind], default="dngvf")
     ap.add_argument("--duration", type=float, default=100.0, help="seconds of formation (default 100)")
+    ap.add_argument("--seed", type=int, default=0, help="turbulence seed (default 0)")
+    ap.add_argument("--speeds", default="0,3,5,8", help="wind speeds, m/s (default 0,3,5,8)")
+    ap.add_argument("--vc", type=float, help="the field's v_c, m/s (default: the mission's, 15)")
     ap.add_argument("--out", type=Path, help="run directories here (default: a temporary folder)")
     args = ap.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="bench-wind-"))
-    print(f"{'wind NED':>16} {'controller':>10} {'status':>9} " + " ".join(f"{k:>16}" for k in KEYS))
-    for w in WINDS:
-        for aware in (False, True):
-            m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(
-                duration_s=args.duration, wind_ned_m_s=w, field=FieldKind(args.field))
-            r = Runner(m, make_link(m), out / f"{args.field}_{w[0]:g}_{w[1]:g}_{int(aware)}")
-            r.plan = dataclasses.replace(r.plan, wind_aware=aware)
-            s = r.run().summary
+    cells = []
+    for speed in (float(s) for s in args.speeds.split(",")):
+        for name, (n, e) in ({"—": (0.0, 0.0)} if speed == 0 else TO).items():
+            cells.append((f"{speed:g} {name}", (speed * n, speed * e, 0.0)))
+    print(f"{'wind m/s to':>11} {'field':>6} {'status':>8} " + " ".join(f"{k:>16}" for k in KEYS)
+          + "  DNGVF<GVF on all three", flush=True)
+    for label, wind in cells:
+        rows = {}
+        for field in (FieldKind.GVF, FieldKind.DNGVF):
+            s = fly(field, wind, args.duration, args.seed, out / f"{field.value}_{label.replace(' ', '_')}",
+                    args.vc)
+            rows[field] = s
             row = " ".join(f"{s['metrics'][k]:16.4f}" if s["metrics"][k] is not None else f"{'—':>16}"
                            for k in KEYS)
-            print(f"{w!s:>16} {'aware' if aware else 'plain':>10} {s['status']:>9} {row}", flush=True)
+            print(f"{label:>11} {field.value:>6} {s['status']:>8} {row}", end="", flush=True)
+            if field is FieldKind.DNGVF:
+                g, d = rows[FieldKind.GVF]["metrics"], s["metrics"]
+                better = all(d[k] is not None and g[k] is not None and d[k] < g[k]
+                             for k in ("avg_es", "avg_ec1", "avg_ec2"))
+                print(f"  {'yes' if better else 'NO'}", end="")
+            print(flush=True)
     print(f"logs in {out}")
 
 

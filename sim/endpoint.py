@@ -186,6 +186,13 @@ def _param_table() -> tuple[ParamSpec, ...]:
         ParamSpec("FW_T_RLL2THR"),
         ParamSpec("FW_T_VERT_ACC"),
         ParamSpec("VT_ARSP_TRANS"),
+        # how the firmware hovers in wind (docs/sim.md, "Multicopter flight in wind"): read-only
+        ParamSpec("WV_EN", is_int=True),
+        ParamSpec("WV_GAIN"),
+        ParamSpec("WV_ROLL_MIN"),
+        ParamSpec("WV_YRATE_MAX"),
+        ParamSpec("VT_ELEV_MC_LOCK", is_int=True),
+        ParamSpec("MPC_THR_XY_MARG"),
         ParamSpec("MAV_SYS_ID", is_int=True),
     )
 

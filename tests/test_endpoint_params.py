@@ -14,6 +14,7 @@ from mavlink_helpers import Gcs, free_port_block
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import AirframeParams, FwAirspeedParams, LateralParams
+from autopilot.wire import param_value
 from missions.client import VEHICLE_PARAMS
 from sim.endpoint import EndpointConfig, VehicleEndpoint
 from sim.vehicle import VehicleParams
@@ -163,3 +164,17 @@ def test_the_airframes_parameters_are_read_only(rig: ParamRig) -> None:
         got = rig.ask(rig.gcs.mav.param_set_encode(1, 1, name.encode(), 3.0, mavlink.MAV_PARAM_TYPE_REAL32))
         assert [(m.param_id, m.param_value) for m in got] == [(name, f32(CLIENT_READS[name](before)))]
     assert rig.world.vehicle(0).params == before
+
+
+def test_the_wind_hover_parameters_are_served_as_px4_types_them(rig: ParamRig) -> None:
+    # PX4's names, types and our airframe's values (docs/sim.md): WV_EN and VT_ELEV_MC_LOCK are
+    # INT32 (bytewise), the rest REAL32
+    listed = {m.param_id: m for m in rig.ask(rig.gcs.mav.param_request_list_encode(1, 1))}
+    expected = {"WV_EN": (mavlink.MAV_PARAM_TYPE_INT32, 1.0), "WV_GAIN": (mavlink.MAV_PARAM_TYPE_REAL32, 1.0),
+                "WV_ROLL_MIN": (mavlink.MAV_PARAM_TYPE_REAL32, 1.0),
+                "WV_YRATE_MAX": (mavlink.MAV_PARAM_TYPE_REAL32, 90.0),
+                "VT_ELEV_MC_LOCK": (mavlink.MAV_PARAM_TYPE_INT32, 0.0),
+                "MPC_THR_XY_MARG": (mavlink.MAV_PARAM_TYPE_REAL32, f32(0.3))}
+    for name, (kind, value) in expected.items():
+        m = listed[name]
+        assert (m.param_type, param_value(m.param_value, m.param_type)) == (kind, value), name

@@ -4,6 +4,7 @@ transition; the logs it leaves (tlog through pymavlink, CSV columns, summary key
 from __future__ import annotations
 
 import csv
+import dataclasses
 import itertools
 import json
 import math
@@ -17,7 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import AirframeParams, LateralParams
 from missions.client import VEHICLE_PARAMS, Stage
-from missions.config.flight import load_flight, resolve_mission
+from missions.config.flight import TurbulenceKind, load_flight, resolve_mission
 from missions.config.kinds import FieldKind
 from missions.link import InProcessLink
 from missions.link.mavlink import CLIENT_STREAM_RATES
@@ -394,3 +395,24 @@ def test_in_a_5_m_s_breeze_the_surface_error_stays_within_twice_the_calm_one(tmp
         assert s["status"] == "complete" and s["dropped"] == []
     calm, breeze = runs["calm"]["metrics"], runs["breeze"]["metrics"]
     assert breeze["avg_es"] <= 2.0 * calm["avg_es"], (breeze["avg_es"], calm["avg_es"])  # measured 1.13×
+
+
+@pytest.mark.slow
+def test_in_5_m_s_of_wind_with_light_turbulence_dngvf_beats_gvf_on_all_three_averages(tmp_path: Path) -> None:
+    """Issue 14's comparison in one cell of bench/bench_wind.py: the 8-VTOL mission in a 5 m/s wind
+    from the north with light turbulence (W20 = 15 kt, index 1 at our origin, docs/sim.md), 100 s of
+    formation. Both fields fly to the end with every vehicle, and DNGVF is below GVF on avg‖e_s‖,
+    avg|e_c1| and avg|e_c2| (measured 5.5 against 21.7 m, 2.6 against 19.9, 0 against 0.26: a
+    factor of 4 or more, far outside what the turbulence seed moves)."""
+    runs = {}
+    for field in (FieldKind.GVF, FieldKind.DNGVF):
+        m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(
+            duration_s=100.0, wind_ned_m_s=(-5.0, 0.0, 0.0), field=field)
+        m = dataclasses.replace(m, turbulence=TurbulenceKind.MILSPEC, turbulence_wind_m_s=15 * 0.514444,
+                                turbulence_severity=1)
+        runs[field] = fly(m, tmp_path / field.value).summary
+    for s in runs.values():
+        assert s["status"] == "complete" and s["dropped"] == []
+    g, d = runs[FieldKind.GVF]["metrics"], runs[FieldKind.DNGVF]["metrics"]
+    for key in ("avg_es", "avg_ec1", "avg_ec2"):
+        assert d[key] < g[key], (key, d[key], g[key])
