@@ -21,6 +21,7 @@ from .graph import Formation, Graph
 from .integrators import rk4_substeps
 from .ptframe import PTFrameSurface, appendix_a_surface, appendix_b_surface
 from .registry import SURFACES, check_all_surfaces
+from .separation import SeparationParams, VerticalSeparation
 from .surfaces import (
     CirclePath,
     Cylinder,
@@ -56,6 +57,7 @@ __all__ = [
     "PTFrameSurface",
     "ParameterError",
     "Plane",
+    "SeparationParams",
     "ShapeError",
     "SpanningTreeWarning",
     "Surface",
@@ -63,6 +65,7 @@ __all__ = [
     "SurfaceCheckError",
     "Torus",
     "UnknownFieldError",
+    "VerticalSeparation",
     "appendix_a_surface",
     "appendix_b_surface",
     "check_all_surfaces",

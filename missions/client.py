@@ -46,6 +46,7 @@ from autopilot.errors import ParameterError
 from autopilot.modes import LandedState, Mode, VtolState
 from autopilot.validation import is_finite_number, is_positive_number
 from autopilot.wind import WindEstimator
+from guidance.separation import SeparationParams, VerticalSeparation
 from missions.link.base import Link, LinkAck, Telemetry
 
 __all__ = [
@@ -179,6 +180,8 @@ class MissionPlan:
     vehicle_params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}), hash=False)
     read_params: bool = True  # read VEHICLE_PARAMS from every vehicle at connect
     wind_aware: bool = True  # fly the air-relative velocity χ̂^ph − w with each vehicle's wind estimate
+    # vertical conflict resolution over the field (guidance.separation); None: the field alone
+    separation: SeparationParams | None = field(default_factory=SeparationParams)
     ready_timeout_s: float = 60.0  # how long a vehicle that reports "not ready to arm" is waited for
 
     def __post_init__(self) -> None:
@@ -198,6 +201,9 @@ class MissionPlan:
             raise ClientError(f"MissionPlan.end must be an EndAction, got {self.end!r}")
         if not isinstance(self.vehicle_params, Mapping):
             raise ClientError(f"MissionPlan.vehicle_params must be a mapping, got {self.vehicle_params!r}")
+        if self.separation is not None and not isinstance(self.separation, SeparationParams):
+            raise ClientError(f"MissionPlan.separation must be SeparationParams or None, "
+                              f"got {type(self.separation).__name__}")
         try:
             _check_names(self.vehicle_params)
             laws_with(self, {})
@@ -313,6 +319,8 @@ class MissionClient:
         self._tau = np.asarray(plan.tau0, dtype=float).copy()
         self._ctl = [FwVelocityController(plan.lateral, plan.tecs) for _ in range(link.n)]
         self._wind = [WindEstimator() for _ in range(link.n)]  # flown when the vehicle reports no wind
+        self._separation = None if plan.separation is None else VerticalSeparation(plan.separation)
+        self._layers: dict[int, float] = {}  # separation layers as logged last
         self._wind_source: list[str | None] = [None] * link.n  # whose wind estimate each last flew with
         self._infeasible = [False] * link.n  # the last step's ground velocity could not be flown
         self._fields: dict[tuple[int, ...], g.GuidingField] = {}
@@ -513,18 +521,42 @@ class MissionClient:
 
     def takeoff(self) -> None:
         self.stage = Stage.TAKEOFF
-        alt = self.plan.altitude_m
-        self._retry("takeoff", lambda i: self.link.takeoff(i, alt), self.plan.command_attempts)
         homes = {i: t.altitude_m for i in self._members if (t := self._tel(i)) is not None}
+        alts = self._takeoff_heights(homes)
+        self._retry("takeoff", lambda i: self.link.takeoff(i, alts[i]), self.plan.command_attempts)
         tol = self.plan.altitude_tolerance_m
 
         def up(i: int) -> bool:
             t = self._tel(i)
             return (t is not None and t.mode is Mode.HOLD and t.landed_state is LandedState.IN_AIR
-                    and abs(t.altitude_m - homes.get(i, 0.0) - alt) < tol + 0.5)
+                    and abs(t.altitude_m - homes.get(i, 0.0) - alts[i]) < tol + 0.5)
 
         self._wait(up, self.plan.climb_timeout_s, "climb")
-        self._log(f"at {alt:g} m: {self._members}")
+        heights = sorted({round(alts[i], 1) for i in self._members})
+        self._log(f"at {'/'.join(f'{h:g}' for h in heights)} m: {self._members}")
+
+    def _takeoff_heights(self, homes: dict[int, float]) -> dict[int, float]:
+        """Each vehicle's take-off height above its home: the mission altitude, or, with separation
+        on, a layer of it (guidance.separation on the take-off grid lifted to the mission altitude:
+        neighbours closer than SeparationParams.near_m take alternate layers ``vertical_gap_m``
+        apart), so the team leaves the grid already apart in height. The layers are handed to the
+        separation term, which holds them until each vehicle is clear of the others."""
+        alt = self.plan.altitude_m
+        out = {i: alt for i in self._members}
+        if self._separation is None or len(self._members) < 2:
+            return out
+        ids = tuple(i for i in self._members if i in homes and self._tel(i) is not None)
+        tels = [self._tel(i) for i in ids]
+        x = np.stack([self._enu(t.position_ned_m) for t in tels if t is not None])
+        x[:, 2] = alt  # the grid as it will be at the mission altitude
+        grid = VerticalSeparation(self._separation.params)
+        zero = np.zeros_like(x)
+        grid.step(x, zero, zero, ids)
+        off = self.plan.guidance.offset_enu[2]
+        for i, z in grid.layers.items():
+            out[i] = z
+        self._separation.layers = {i: homes[i] + out[i] - off for i in grid.layers}
+        return out
 
     def transition(self) -> None:
         self.stage = Stage.TRANSITION
@@ -640,6 +672,9 @@ class MissionClient:
         self._t_tick = now
         terms = fld.terms(np.concatenate([x, tau], axis=1))
         v_cmd = terms.xi_dot[:, : fld.d]
+        if self._separation is not None and fld.d == 3:
+            v_cmd = self._separation.step(x, vel, v_cmd, members)
+            self._log_conflicts()
         winds: list[Vec3] = []
         for row, (i, t) in enumerate(zip(members, tels, strict=True)):
             roll, pitch, yaw = t.euler_rad
@@ -668,6 +703,21 @@ class MissionClient:
             self._ticks.append(tick)
             if self._on_tick is not None:
                 self._on_tick(tick)
+
+    def _log_conflicts(self) -> None:
+        """Each vehicle's separation layer when it gets one and when it leaves it, to the events."""
+        if self._separation is None:
+            return
+        now = self._separation.layers
+        off = self.plan.guidance.offset_enu[2]
+        got = sorted(k for k in now if k not in self._layers)
+        if got:
+            self._log("separation: " + ", ".join(f"vehicle {k} to {now[k] + off:.0f} m" for k in got)
+                      + " (closing in)")
+        left = sorted(self._layers.keys() - now.keys())
+        if left:
+            self._log(f"separation: {left} clear, back to the field")
+        self._layers = dict(now)
 
     def _wind_flown(self, i: int, t: Telemetry) -> Vec3:
         """The wind vehicle ``i`` is flown with: its own estimate when it reports one (PX4's WIND_COV,

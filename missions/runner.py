@@ -25,6 +25,7 @@ from urllib.parse import urlparse
 import numpy as np
 
 from autopilot.validation import is_positive_number
+from guidance.separation import SeparationParams
 from missions.client import (
     EndAction,
     GuidanceSpec,
@@ -134,7 +135,18 @@ def make_plan(mission: FlightMission, planned: PlannedFlight | None = None) -> M
                        altitude_m=mission.altitude_m, guidance_hz=mission.rate_hz,
                        duration_s=mission.duration_s, end=end, min_tau_substeps=mission.min_substeps,
                        max_tau_substeps=mission.max_substeps, project_tau=mission.project_tau,
-                       vehicle_params=MappingProxyType(dict(mission.vehicle_params)))
+                       vehicle_params=MappingProxyType(dict(mission.vehicle_params)),
+                       separation=separation_params(mission.min_separation_m))
+
+
+def separation_params(min_separation_m: float) -> SeparationParams | None:
+    """The separation term for a mission's ``[safety] min_separation_m`` (None for 0): layers
+    ``min + 4`` m apart (a margin for gusts and the height loop's lag), pairs watched inside twice
+    the minimum; no layer below 30 m above the field's origin."""
+    if min_separation_m <= 0:
+        return None
+    return SeparationParams(min_separation_m=min_separation_m, vertical_gap_m=min_separation_m + 4.0,
+                            near_m=2.0 * min_separation_m, floor_z_m=30.0)
 
 
 def make_world(mission: FlightMission) -> World:

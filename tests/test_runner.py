@@ -18,12 +18,12 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import AirframeParams, LateralParams
 from missions.client import VEHICLE_PARAMS, Stage
-from missions.config.flight import TurbulenceKind, load_flight, resolve_mission
+from missions.config.flight import FlightConfigError, TurbulenceKind, load_flight, resolve_mission
 from missions.config.kinds import FieldKind
 from missions.link import InProcessLink
 from missions.link.mavlink import CLIENT_STREAM_RATES
 from missions.logs import CSV_COLUMNS, SUMMARY_KEYS, RunStatus
-from missions.runner import Progress, Runner, RunnerError, fly, make_link, parse_endpoint
+from missions.runner import Progress, Runner, RunnerError, fly, make_link, make_plan, parse_endpoint
 
 N, DURATION = 3, 60.0
 # The flight is deterministic on one install (the seed drives turbulence only, and there is none);
@@ -88,9 +88,12 @@ def test_tlog_parses_with_pymavlink(run_dir: tuple[Path, list[Progress]]) -> Non
         # the tlog's clock is the run's: link time 0 (the first sample) to the end, µs stamps
         span = stamps[-1] - stamps[0]
         assert span == pytest.approx(summary["sim_time_s"], abs=1e-3)
-        # one GLOBAL_POSITION_INT per log row, rows at 5 Hz of sim time: span · 5 + 1 instants
+        # one GLOBAL_POSITION_INT per log row, rows at 5 Hz of sim time from 0, plus the end's own
+        # when the run ends between two (floor(span · 5) + 1 instants, + 1)
         assert kinds["GLOBAL_POSITION_INT"] == len(rows[str(i)])
-        assert len(set(rows[str(i)])) == round(span * 5) + 1
+        grid = math.floor(span * 5 + 1e-6) + 1
+        between = abs(span * 5 - round(span * 5)) > 1e-6
+        assert len(set(rows[str(i)])) == grid + between
 
 
 def test_csv_columns_and_rows(run_dir: tuple[Path, list[Progress]]) -> None:
@@ -416,3 +419,40 @@ def test_in_5_m_s_of_wind_with_light_turbulence_dngvf_beats_gvf_on_all_three_ave
     g, d = runs[FieldKind.GVF]["metrics"], runs[FieldKind.DNGVF]["metrics"]
     for key in ("avg_es", "avg_ec1", "avg_ec2"):
         assert d[key] < g[key], (key, d[key], g[key])
+
+
+def test_the_safety_table_sets_the_separation_term(tmp_path: Path) -> None:
+    base = resolve_mission("sitl_8vtol").read_text()
+    m = load_flight(resolve_mission("sitl_8vtol"))
+    assert m.min_separation_m == 8.0 and m.to_dict()["safety"] == {"min_separation_m": 8.0}
+    sep = make_plan(m).separation
+    assert sep is not None and (sep.min_separation_m, sep.vertical_gap_m, sep.near_m) == (8.0, 12.0, 16.0)
+    off = tmp_path / "off.toml"
+    off.write_text(base + "\n[safety]\nmin_separation_m = 0\n")
+    assert make_plan(load_flight(off)).separation is None
+    bad = tmp_path / "bad.toml"
+    bad.write_text(base + "\n[safety]\nmin_separation_m = 1.5\n")
+    with pytest.raises(FlightConfigError, match=r"safety\.min_separation_m: must be 0 \(off\) or at least"):
+        load_flight(bad)
+    bad.write_text(base + "\n[safety]\nmin_separation = 8\n")
+    with pytest.raises(FlightConfigError, match=r"safety\.min_separation: unknown key"):
+        load_flight(bad)
+
+
+@pytest.mark.slow
+def test_under_dngvf_the_team_leaves_the_grid_and_joins_up_8_m_apart_or_more(tmp_path: Path) -> None:
+    """Issue 15: the 8-VTOL mission's closest pair came to 2.4 m while leaving the take-off grid
+    (DNGVF, no separation). With the layered take-off and the vertical separation term it keeps
+    min_separation_m = 8 m through the join-up (measured 10.6 m at 46 s; the paper's 400-s flight
+    has the same minimum, docs/missions.md), and the averages stay within 10 % of the figures without
+    it (measured 3.04 against 2.97 m, 0.96 against 0.98)."""
+    runs = {}
+    for name, min_sep in (("on", 8.0), ("off", 0.0)):
+        m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(duration_s=100.0)
+        runs[name] = fly(dataclasses.replace(m, min_separation_m=min_sep), tmp_path / name).summary
+    on, off = runs["on"]["metrics"], runs["off"]["metrics"]
+    assert runs["on"]["status"] == "complete" and runs["on"]["dropped"] == []
+    assert on["min_distance_m"] >= 8.0, on["min_distance_m"]
+    assert off["min_distance_m"] < 8.0  # the case it is for (measured 2.5 m)
+    for key in ("avg_es", "avg_ec1"):
+        assert on[key] <= 1.1 * off[key], (key, on[key], off[key])

@@ -16,6 +16,7 @@ Layout (every key with its default in ``docs/missions.md``)::
     [sim]        seed, wind_ned_m_s, turbulence ("none" | "milspec" | "tustin"),
                  turbulence_wind_m_s, turbulence_severity
     [log]        rate_hz
+    [safety]     min_separation_m (default 8; 0 turns the vertical separation off, docs/missions.md)
     [vehicle_params]  PX4 parameters (FW_AIRSPD_TRIM = 16.0, ...; names of missions.client.VEHICLE_PARAMS)
                  that override what the vehicles answer at connect
     [planning], [[obstacle]]   optional: plan the strip around obstacles (Remark 5) before flying;
@@ -181,6 +182,8 @@ class FlightMission:
     log_rate_hz: float
     # [vehicle_params]: PX4 name → value, laid over what each vehicle answers
     vehicle_params: tuple[tuple[str, float], ...] = ()
+    # [safety]: the separation kept between aircraft (m; 0: none), guidance.separation
+    min_separation_m: float = 8.0
     # [planning] and [[obstacle]] (None without them): the strip is planned before flying
     plan: PlanConfig | None = None
 
@@ -290,6 +293,7 @@ class FlightMission:
                     "turbulence": self.turbulence.value, "turbulence_wind_m_s": self.turbulence_wind_m_s,
                     "turbulence_severity": self.turbulence_severity},
             "log": {"rate_hz": self.log_rate_hz},
+            "safety": {"min_separation_m": self.min_separation_m},
             **({"vehicle_params": dict(self.vehicle_params)} if self.vehicle_params else {}),
             **({} if self.plan is None else _plan_tables(self.plan)),
         }
@@ -493,6 +497,12 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
     log_rate = lg.number("rate_hz", 5.0, positive=True)
     lg.done()
 
+    sa = top.table("safety", {})
+    min_sep = sa.number("min_separation_m", 8.0, nonneg=True)
+    if 0.0 < min_sep < 2.0:  # our quadplane's span is 2.0 m (sim/aircraft/quadplane)
+        raise sa.error("min_separation_m", f"must be 0 (off) or at least the 2-m span, got {min_sep}")
+    sa.done()
+
     vp = top.table("vehicle_params", {})
     vp.check_keys(VEHICLE_PARAMS)
     vehicle_params = tuple((name, vp.number(name)) for name in VEHICLE_PARAMS if vp.has(name))
@@ -516,6 +526,7 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
         duration_s=duration, end=end, project_tau=project_tau, settle_s=settle, window_end_s=wend,
         seed=seed, wind_ned_m_s=wind, turbulence=turb, turbulence_wind_m_s=turb_wind,
         turbulence_severity=turb_sev, log_rate_hz=log_rate, vehicle_params=vehicle_params, plan=plan,
+        min_separation_m=min_sep,
     )
     try:
         surface = mission.build_surface()
