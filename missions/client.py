@@ -18,7 +18,16 @@ A tick whose bound asks more than ``max_tau_substeps`` is flown with the maximum
 
 A vehicle whose telemetry goes stale leaves the team: its setpoint stream is stopped (its own
 offboard-loss failsafe takes over, RTL on PX4), the field is rebuilt on the remaining vehicles'
-sub-graph and formation, and the others go on. It does not re-join during the mission.
+sub-graph and formation (a warning in the events when that sub-graph has no spanning tree), and the
+others go on. When it is heard again, armed and in fixed-wing flight, it rejoins (:meth:`_rejoin`):
+its τ re-projected onto the surface point nearest it, OFFBOARD asked again after ``offboard_lead_s``
+of setpoints, and, until its coordination error is under ``REJOIN_EC``, it hears its neighbours but
+they do not hear it — the team does not wait for the one that was lost. A vehicle that left OFFBOARD
+while it was heard (a pilot, its own failsafe with the link up) is not fought for.
+
+Separation (:class:`guidance.separation.VerticalSeparation`, ``MissionPlan.separation``): the take-off
+grid leaves in alternate height layers, and over the field any two vehicles closing in are layered
+apart vertically (docs/missions.md, "Separation").
 """
 
 from __future__ import annotations
@@ -80,6 +89,8 @@ VEHICLE_PARAMS = (
 # before its commander has switched and sends HEARTBEAT at 1 Hz (measured: OFFBOARD shown up to 1 s
 # after the ACK, and once a HOLD HEARTBEAT 0.2 s after it). A vehicle seen in the new mode is judged
 # at once from then on.
+REJOIN_EC = 0.1  # [τ units] a rejoining vehicle's coordination error at which the others hear it again
+REJOIN_TIMEOUT_S = 10.0  # [s] a vehicle heard again that is not in OFFBOARD by then is dropped again
 MODE_SETTLE_S = 2.0
 
 _SEVERITY = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO",
@@ -136,12 +147,15 @@ class GuidanceSpec:
     singular_threshold: float = 0.1
     offset_enu: Vec3 = (0.0, 0.0, 0.0)
 
-    def build(self, members: Sequence[int]) -> g.GuidingField:
-        """The field on the sub-graph and sub-formation of ``members`` (team indices)."""
+    def build(self, members: Sequence[int], muted: Sequence[int] = ()) -> g.GuidingField:
+        """The field on the sub-graph and sub-formation of ``members`` (team indices); no member
+        hears the ``muted`` ones (their columns of the adjacency are zero: they still hear theirs)."""
         idx = np.asarray(members, dtype=int)
         if idx.size == 0:
             raise ClientError("a field needs at least one vehicle")
-        adj = self.graph.adjacency[np.ix_(idx, idx)]
+        adj = self.graph.adjacency[np.ix_(idx, idx)].copy()
+        for m in muted:
+            adj[:, list(members).index(m)] = 0.0
         deltas = [d[np.ix_(idx, idx)] for d in self.formation.deltas]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", g.SpanningTreeWarning)  # a split team still flies
@@ -320,10 +334,15 @@ class MissionClient:
         self._ctl = [FwVelocityController(plan.lateral, plan.tecs) for _ in range(link.n)]
         self._wind = [WindEstimator() for _ in range(link.n)]  # flown when the vehicle reports no wind
         self._separation = None if plan.separation is None else VerticalSeparation(plan.separation)
+        self._rejoining: dict[int, float] = {}  # vehicle → link time its OFFBOARD request is due
+        self._given_up: set[int] = set()  # dropped for a reason a rejoin cannot mend
         self._layers: dict[int, float] = {}  # separation layers as logged last
         self._wind_source: list[str | None] = [None] * link.n  # whose wind estimate each last flew with
         self._infeasible = [False] * link.n  # the last step's ground velocity could not be flown
-        self._fields: dict[tuple[int, ...], g.GuidingField] = {}
+        # the fields by (members, muted members): a rejoining vehicle hears its neighbours, they do not
+        # hear it until its coordination error is back under REJOIN_EC
+        self._fields: dict[tuple[tuple[int, ...], tuple[int, ...]], g.GuidingField] = {}
+        self._muted: set[int] = set()
         self._reason = ""  # why the team was lost, when a step can tell better than "no vehicle left"
         # link time at which each vehicle accepted its last mode change: a mode heard no later than
         # that (a HEARTBEAT sent before the switch and read after its ACK) says nothing of the new mode
@@ -373,7 +392,12 @@ class MissionClient:
             for t, severity, text in self.link.status_texts(i):
                 self._log(f"vehicle {i} says ({_SEVERITY.get(severity, severity)}, at {t:.2f}): {text}")
 
-    def _drop(self, i: int, why: str) -> None:
+    def _drop(self, i: int, why: str, *, for_good: bool = False) -> None:
+        """Take vehicle ``i`` out of the team. Only a vehicle whose telemetry went stale (``_check_stale``)
+        may rejoin when it is heard again; one that left OFFBOARD while heard was taken by someone
+        else (a pilot, its own failsafe with the link up), and is not fought for."""
+        if for_good or i not in self._members or self.stage is not Stage.GUIDANCE:
+            self._given_up.add(i)
         if i in self._members:
             self._members.remove(i)
             self._dropped.append((i, self.link.time_s))
@@ -384,6 +408,7 @@ class MissionClient:
         for i in list(self._members):
             if self.link.is_stale(i):
                 self._drop(i, "telemetry stale")
+                continue
 
     def _wait(self, pred: Callable[[int], bool], timeout_s: float, what: str,
               each: Callable[[int], None] | None = None, poll_s: float = 0.1) -> None:
@@ -603,9 +628,45 @@ class MissionClient:
                 if t.mode is Mode.OFFBOARD:
                     self._offboard_seen[i] = True
                 elif self._offboard_seen[i] or t.mode_heard_s > self._mode_set_at[i] + MODE_SETTLE_S:
-                    self._drop(i, f"left OFFBOARD (mode {getattr(t.mode, 'name', t.mode)})")
+                    self._drop(i, f"left OFFBOARD (mode {getattr(t.mode, 'name', t.mode)})", for_good=True)
+            self._rejoin()
             if self._members:
                 self._tick()
+
+    def _rejoin(self) -> None:
+        """Bring back a dropped vehicle heard again, armed, in fixed-wing flight: its τ re-projected
+        onto the surface point nearest it, it joins the field (its setpoint stream starts with the next
+        tick) and, ``offboard_lead_s`` later, is asked into OFFBOARD again (one attempt per tick, for
+        at most ``REJOIN_TIMEOUT_S``; then it is dropped again). Each step goes to the events."""
+        now = self.link.time_s
+        for i, t0 in list(self._rejoining.items()):
+            if i not in self._members:
+                del self._rejoining[i]
+            elif now >= t0 and self._mode_set_at[i] == math.inf:
+                ack = self._set_offboard(i)
+                if ack.accepted:
+                    self._log(f"vehicle {i} rejoined: OFFBOARD")
+                    del self._rejoining[i]
+                elif now > t0 + REJOIN_TIMEOUT_S:
+                    del self._rejoining[i]
+                    self._drop(i, f"not back in OFFBOARD {REJOIN_TIMEOUT_S:g} s after it was heard again",
+                               for_good=True)
+        for i, _ in list(self._dropped):
+            if i in self._members or i in self._given_up:
+                continue
+            t = self._tel(i)
+            if (t is None or self.link.is_stale(i) or not t.armed or t.vtol_state is not VtolState.FW
+                    or t.landed_state is not LandedState.IN_AIR):
+                continue
+            self._dropped = [(j, td) for j, td in self._dropped if j != i]
+            self._members = sorted([*self._members, i])
+            self._mode_set_at[i] = math.inf  # no mode check until OFFBOARD is asked again
+            self._offboard_seen[i] = False
+            self._project_tau([i])
+            self._ctl[i].reset(t.euler_rad[0])  # its loops' memory is of before the loss
+            self._muted.add(i)  # it catches up with the team, the team does not wait for it
+            self._rejoining[i] = now + self.plan.offboard_lead_s
+            self._log(f"vehicle {i} heard again (mode {getattr(t.mode, 'name', t.mode)}): rejoining")
 
     def finish(self) -> None:
         self.stage = Stage.END
@@ -617,10 +678,12 @@ class MissionClient:
         self._log(f"end: {mode.name} for {self._members}")
 
     # --------------------------------------------------------------- guidance
-    def _project_tau(self) -> None:
+    def _project_tau(self, which: Sequence[int] | None = None) -> None:
         """τ ← the surface point nearest each vehicle (Gauss-Newton from the current τ): a decoupled
-        field does not pull τ toward the robot, so a τ far behind the vehicle would turn it around."""
-        found = {i: tel for i in self._members if (tel := self._tel(i)) is not None}
+        field does not pull τ toward the robot, so a τ far behind the vehicle would turn it around.
+        ``which``: these vehicles only (default: every member)."""
+        chosen = self._members if which is None else which
+        found = {i: tel for i in chosen if (tel := self._tel(i)) is not None}
         members = list(found)
         if not members:
             return
@@ -639,13 +702,18 @@ class MissionClient:
                 break
         if np.all(np.isfinite(tau)):
             self._tau[idx] = tau
-        self._log(f"τ projected: {np.round(tau, 3).tolist()}")
+        self._log(f"τ projected{'' if which is None else f' for {list(members)}'}: "
+                  f"{np.round(tau, 3).tolist()}")
 
     def _field(self) -> g.GuidingField:
-        key = tuple(self._members)
-        fld = self._fields.get(key)
+        members = tuple(self._members)
+        muted = tuple(sorted(i for i in self._muted if i in members))
+        fld = self._fields.get((members, muted))
         if fld is None:
-            fld = self._fields[key] = self.plan.guidance.build(key)
+            fld = self._fields[(members, muted)] = self.plan.guidance.build(members, muted)
+            if len(members) < self.link.n and not fld.graph.has_spanning_tree():
+                self._log(f"warning: the graph of {list(members)} has no spanning tree: the coordination "
+                          f"errors cannot converge (Lemma 1); every vehicle still follows the surface")
         return fld
 
     def _tick(self, record: bool = True) -> None:
@@ -672,6 +740,10 @@ class MissionClient:
         self._t_tick = now
         terms = fld.terms(np.concatenate([x, tau], axis=1))
         v_cmd = terms.xi_dot[:, : fld.d]
+        for row, i in enumerate(members):
+            if i in self._muted and float(np.max(np.abs(terms.e_c[row]))) < REJOIN_EC:
+                self._muted.discard(i)
+                self._log(f"vehicle {i} back in step (|e_c| < {REJOIN_EC:g}): the others hear it again")
         if self._separation is not None and fld.d == 3:
             v_cmd = self._separation.step(x, vel, v_cmd, members)
             self._log_conflicts()

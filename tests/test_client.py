@@ -128,6 +128,47 @@ def test_stale_vehicle_drops_out_others_go_on() -> None:
     assert link.world.vehicle(0).mode is Mode.OFFBOARD
 
 
+def test_a_vehicle_heard_again_after_an_outage_rejoins_the_formation() -> None:
+    # vehicle 1's link down for 8 s of guidance: it is dropped (stale after 1 s), its own failsafe
+    # (COM_OF_LOSS_T, then RTL: a fixed-wing loiters) takes it; heard again, it is brought back, its
+    # τ re-projected near it, hearing vehicle 0 while vehicle 0 does not hear it until it is in step
+    link = InProcessLink(World(WorldConfig(n_vehicles=2)))
+    c = MissionClient(link, plan(120.0))
+    for step in (c.connect, c.arm, c.takeoff, c.transition, c.start_offboard):
+        step()
+    t0 = link.time_s
+    orig = link.advance
+    modes_in_outage: set[Mode] = set()
+
+    def advance(dt: float) -> None:
+        orig(dt)
+        down = t0 + 5.0 <= link.time_s < t0 + 13.0
+        link.cut(1, down)
+        if down:
+            modes_in_outage.add(link.world.vehicle(1).mode)
+
+    link.advance = advance  # type: ignore[method-assign]
+    c.guide()
+    res = c.result(True)
+    log = "\n".join(res.events)
+    assert "vehicle 1 dropped: telemetry stale" in log
+    assert Mode.RTL in modes_in_outage  # the vehicle's own failsafe, while the client could not see it
+    assert "vehicle 1 heard again (mode RTL): rejoining" in log and "vehicle 1 rejoined: OFFBOARD" in log
+    assert "τ projected for [1]" in log
+    assert res.members == (0, 1) and res.dropped == ()
+    assert res.ticks[-1].members == (0, 1)
+    assert link.world.vehicle(1).mode is Mode.OFFBOARD
+    # back in its slot: the last 10 s of surface error are those of a formation flying (< 5 m)
+    assert "vehicle 1 back in step" in log
+    # the team does not wait for it: vehicle 0's surface error after the rejoin stays what it was
+    # (measured ≤ 2.4 m; it rose to 68 m when vehicle 0 heard the rejoining vehicle at once), and
+    # 100 s later both fly in formation (measured ≤ 1.3 m over the last 10 s)
+    after = [tk for tk in res.ticks if tk.time_s > t0 + 13.0]
+    assert max(float(np.linalg.norm(tk.e_s[0])) for tk in after) < 5.0
+    tail = [tk for tk in res.ticks if tk.time_s > res.ticks[-1].time_s - 10.0]
+    assert max(float(np.linalg.norm(tk.e_s, axis=1).max()) for tk in tail) < 5.0
+
+
 @pytest.mark.slow
 def test_two_vehicles_over_mavlink_ground_to_formation() -> None:
     base = free_port_block(4)
