@@ -22,8 +22,10 @@ ATTITUDE_TARGET (the setpoint held), WIND_COV (the vehicle's own wind estimate, 
 :mod:`sim.vehicle.estimator`), AUTOPILOT_VERSION on request, PING replies, COMMAND_ACK to every
 command addressed to it (with PX4's "Arming denied: …" STATUSTEXT when an arm is refused), the
 parameter protocol for the PX4-named parameters the stack uses (the airframe's read from the
-vehicle's own parameter set), and optional MAVLink 2 signing. Garbage never raises: it is dropped
-and counted in :class:`EndpointStats`; so are send errors (nobody listening on a port).
+vehicle's own parameter set), and optional MAVLink 2 signing (:mod:`autopilot.signing`: the signature
+is checked before a stream's timestamp is, so a forged frame cannot lock the genuine peer out).
+Garbage never raises: it is dropped and counted in :class:`EndpointStats`; so are send errors (nobody
+listening on a port).
 """
 
 from __future__ import annotations
@@ -42,8 +44,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import px4_values
 from autopilot.modes import MAV_TYPE_VTOL_STANDARD, Mode, Px4Mode, Result, VtolState, px4_mode_of, sim_mode_of
+from autopilot.signing import Rejection
 from autopilot.validation import is_finite_number
-from autopilot.wire import MavlinkPeer, clamp_i16, clamp_i32, deg_e7, param_value
+from autopilot.wire import MavlinkPeer, SignatureRejected, clamp_i16, clamp_i32, deg_e7, param_value
 from sim.errors import SimError
 from sim.vehicle import FailsafeAction, VehicleState
 from sim.world import World
@@ -209,7 +212,11 @@ class EndpointStats:
     datagrams: int = 0
     messages: int = 0
     bad_frames: int = 0  # bad prefix/CRC/length, truncated or unparsable
-    rejected_signature: int = 0  # unsigned or wrongly signed, with a key configured
+    rejected_signature: int = 0  # refused by signing, with a key configured: the sum of the next four
+    rejected_unsigned: int = 0  # not signed
+    rejected_bad_signature: int = 0  # signature wrong (another key, garbage, altered)
+    rejected_replay: int = 0  # timestamp not newer than its stream's last accepted one
+    rejected_stale_stream: int = 0  # a new stream's timestamp more than a minute behind ours
     unknown_messages: int = 0  # message ids outside the dialect
     other_system: int = 0  # addressed to another system or component
     ignored: int = 0  # valid messages the endpoint has no use for
@@ -224,6 +231,12 @@ class EndpointStats:
 
     def snapshot(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+# the EndpointStats field that counts each reason signing refuses a frame for
+_REJECTION_COUNTER = MappingProxyType({
+    Rejection.UNSIGNED: "rejected_unsigned", Rejection.BAD_SIGNATURE: "rejected_bad_signature",
+    Rejection.REPLAY: "rejected_replay", Rejection.STALE_STREAM: "rejected_stale_stream"})
 
 
 LinkKind = Literal["api", "gcs"]
@@ -530,12 +543,13 @@ class VehicleEndpoint:
 
     def _dispatch(self, msg: mavlink.MAVLink_message, addr: tuple[str, int]) -> None:
         st = self.stats
+        if isinstance(msg, SignatureRejected):
+            st.rejected_signature += 1
+            counter = _REJECTION_COUNTER[msg.rejection]
+            setattr(st, counter, getattr(st, counter) + 1)
+            return
         if isinstance(msg, mavlink.MAVLink_bad_data):
-            reason = str(getattr(msg, "reason", ""))
-            if "signature" in reason.lower():
-                st.rejected_signature += 1
-            else:
-                st.bad_frames += 1
+            st.bad_frames += 1
             return
         if isinstance(msg, mavlink.MAVLink_unknown):
             st.unknown_messages += 1

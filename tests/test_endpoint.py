@@ -8,7 +8,6 @@ import random
 import re
 import socket
 import struct
-import time
 from collections.abc import Callable
 
 import pytest
@@ -16,6 +15,7 @@ from mavlink_helpers import Gcs, free_port_block
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.modes import Px4Mode
+from autopilot.wire import MavlinkPeer
 from sim.endpoint import EndpointConfig, EndpointConfigError, StreamRates, VehicleEndpoint
 from sim.vehicle import FailsafeAction
 from sim.world import Placement, World, WorldConfig
@@ -290,13 +290,11 @@ def test_signing() -> None:
         r.run(0.02)
         assert not r.world.vehicle(0).armed
         wrong.close()
-        r.gcs.mav.signing.secret_key = key
-        r.gcs.mav.signing.sign_outgoing = True
-        # pymavlink records a stream's timestamp before checking the hash: start past the forger's
-        r.gcs.mav.signing.timestamp = int((time.time() - 1420070400) * 100_000) + 100_000
+        r.gcs.wire = MavlinkPeer(245, 190, signing_key=key)  # the same ground station, now with the key
+        r.gcs.mav = r.gcs.wire.mav
         assert r.cmd(400, 1) == A
         hb = r.last("HEARTBEAT")
-        assert hb._signed and hb.get_signed()  # what the vehicle sends is signed with the key
+        assert hb.get_signed()  # what the vehicle sends is signed with the key (checked by the GCS)
     finally:
         r.close()
 
