@@ -37,6 +37,7 @@ from missions.client import (
 from missions.config.flight import EndKind, FlightMission, PlannedFlight, TurbulenceKind
 from missions.link import InProcessLink, Link, MavlinkLink, Telemetry
 from missions.link.base import LinkObserver, Quat
+from missions.link.faults import FaultEvent, FaultWatch, LinkFaults, fault_rng
 from missions.logs import FlightLog, RunStatus, Setpoint, TickSample, prepare_run_dir
 
 if TYPE_CHECKING:
@@ -158,7 +159,10 @@ def make_world(mission: FlightMission) -> World:
     pls = tuple(Placement(north_m=s * (i // c), east_m=s * (i % c), heading_deg=mission.heading_deg)
                 for i in range(mission.vehicles))
     turb = None
-    if mission.turbulence is not TurbulenceKind.NONE:
+    if mission.faults.turbulence is not None:  # [faults] turbulence: MIL-F-8785C by level
+        level = mission.faults.turbulence
+        turb = Turbulence("milspec", level.w20_m_s, level.severity)
+    elif mission.turbulence is not TurbulenceKind.NONE:
         turb = Turbulence(mission.turbulence.value, mission.turbulence_wind_m_s, mission.turbulence_severity)
     return World(WorldConfig(n_vehicles=mission.vehicles, placements=pls, wind_ned_m_s=mission.wind_ned_m_s,
                              turbulence=turb, seed=mission.seed))
@@ -183,12 +187,24 @@ def endpoint_ports(port: int, n: int) -> tuple[int, ...]:
 
 def make_link(mission: FlightMission, endpoint: str | None = None) -> Link:
     """In-process lockstep world (``endpoint`` None) or MAVLink UDP to ``endpoint`` (vehicle i on
-    PORT + i, :func:`endpoint_ports`)."""
+    PORT + i, :func:`endpoint_ports`); with the mission's [faults] applied (``link.faults``, drawn
+    from the mission seed), whose air faults only an in-process world can have."""
+    faults = (LinkFaults(mission.faults, mission.vehicles, fault_rng(mission.seed)) if mission.faults.any
+              else None)
     if endpoint is None:
-        return InProcessLink(make_world(mission))
+        return InProcessLink(make_world(mission), faults=faults)
     host, port = parse_endpoint(endpoint)
+    refuse_air_faults(mission, endpoint)
     # the link keeps the vehicles' own time (however fast a simulator runs): no speed to be told
-    return MavlinkLink(mission.vehicles, ports=endpoint_ports(port, mission.vehicles), host=host)
+    return MavlinkLink(mission.vehicles, ports=endpoint_ports(port, mission.vehicles), host=host,
+                       faults=faults)
+
+
+def refuse_air_faults(mission: FlightMission, endpoint: str | None) -> None:
+    """Refuse faults of the air (gust, turbulence) on a flight over ``endpoint``: its air is its own."""
+    if endpoint is not None and mission.faults.in_process_only:
+        raise RunnerError(f"{mission.path}: faults {', '.join(mission.faults.in_process_only)} apply to "
+                          f"in-process flights only (the endpoint {endpoint} owns its air)")
 
 
 def _connect_timeout(timeout_s: float) -> float:
@@ -321,6 +337,7 @@ class Runner:
         self._t_formation0: float | None = None  # link time the formation phase began
         self._client = client
         self.link.add_observer(rec)
+        watch = self._watch_faults(log, lambda: client.stage is Stage.GUIDANCE)
         try:
             result = client.run()
         except KeyboardInterrupt as exc:
@@ -338,6 +355,8 @@ class Runner:
             raise
         finally:
             self.link.remove_observer(rec)
+            if watch is not None:
+                self.link.remove_observer(watch)
         rec.flush()
         log.tau_substep_limit_hits = result.tau_substep_limit_hits
         for i, t in result.dropped:
@@ -355,6 +374,22 @@ class Runner:
                                 f"{result.reason or 'no vehicle left'}")
         self._report(Stage.DONE, self.link.time_s, 1.0)
         return RunResult(RunStatus(summary["status"]), log.dir, summary)
+
+    def _watch_faults(self, log: FlightLog, in_formation: Callable[[], bool]) -> FaultWatch | None:
+        """With faults on the link: each to events.log and the summary's ``faults`` as it happens,
+        the formation start told to them, the channels' counts in ``fault_packets``."""
+        faults = self.link.faults
+        if faults is None:
+            return None
+
+        def report(ev: FaultEvent) -> None:
+            log.event(ev.line())
+            log.faults.append(ev.to_dict())
+
+        log.fault_packets = faults.stats
+        watch = FaultWatch(faults, in_formation, report)
+        self.link.add_observer(watch)
+        return watch
 
     def _tick(self, log: FlightLog, rec: _Recorder, tk: GuidanceTick) -> None:
         log.tau_substep_limit_hits = self._client.tau_substep_limit_hits  # for the summaries on the way
@@ -390,6 +425,7 @@ def fly(mission: FlightMission, out_dir: Path | str, *, endpoint: str | None = N
     caller's :func:`plan_flight` result (planned here when None)."""
     if endpoint is not None:
         endpoint_ports(parse_endpoint(endpoint)[1], mission.vehicles)
+        refuse_air_faults(mission, endpoint)
     if planned is None:
         planned = plan_flight(mission)  # plan once and refuse before the run directory exists
     if connect_timeout_s is not None:

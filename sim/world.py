@@ -205,6 +205,8 @@ class World:
             vehicles.append(Vehicle(ac, self.ltp, params=cfg.params, attitude_div=att_div,
                                     position_div=pos_div))
         self._vehicles = tuple(vehicles)
+        wn, we, wd = (float(x) for x in cfg.wind_ned_m_s)
+        self._wind: Vec3 = (wn, we, wd)
         self._k = 0
         self._min = MinDistance(math.inf, 0.0, (-1, -1))
         self._update_min_distance()
@@ -287,6 +289,27 @@ class World:
         m = self._min
         return {"time_s": self.time_s, "n_vehicles": len(self), "min_distance_m": m.distance_m,
                 "min_distance_time_s": m.time_s, "min_distance_pair": m.pair}
+
+    # ----------------------------------------------------------------- the air
+    @property
+    def wind_ned_m_s(self) -> Vec3:
+        """The steady wind (air-mass velocity, NED, m/s) every vehicle flies in now."""
+        return self._wind
+
+    def set_wind_ned(self, wind_ned_m_s: Vec3) -> None:
+        """Change the steady wind of every vehicle from the next step on (a gust: set it, and back);
+        checked as ``WorldConfig.wind_ned_m_s`` is. Turbulence, if any, goes on as it was."""
+        w = tuple(wind_ned_m_s)
+        if len(w) != 3:
+            raise WorldConfigError(f"World.set_wind_ned: 3 values (north, east, down m/s), "
+                                   f"got {wind_ned_m_s!r}")
+        for k, x in enumerate(w):
+            if abs(_finite("World.set_wind_ned", f"wind_ned_m_s[{k}]", x)) > MAX_WIND_M_S:
+                raise WorldConfigError(f"World.set_wind_ned: wind_ned_m_s[{k}] must be within "
+                                       f"±{MAX_WIND_M_S:g} m/s, got {x!r}")
+        self._wind = (float(w[0]), float(w[1]), float(w[2]))
+        for v in self._vehicles:
+            v.aircraft.set_wind_ned(*self._wind)
 
     # ----------------------------------------------------------------- commands and setpoints
     def arm(self, i: int) -> CommandAck:

@@ -18,7 +18,7 @@ from typing import TextIO
 from autopilot.validation import is_positive_number
 from missions.cli.options import wind_ned
 from missions.client import Stage
-from missions.config.flight import FlightMission, load_flight, resolve_mission
+from missions.config.flight import FlightConfigError, FlightMission, load_flight, resolve_mission
 from missions.config.kinds import FieldKind
 from missions.errors import CommandLineError
 from missions.logs import RunStatus, prepare_run_dir
@@ -87,6 +87,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--connect-timeout", type=float, metavar="S",
                    help="seconds (link time) to wait for every vehicle's first HEARTBEAT and position "
                    "(default 30)")
+    p.add_argument("--fault", action="append", metavar="KEY=VALUE",
+                   help="inject a fault, as a [faults] key of the mission (repeatable; each replaces the "
+                   "file's key): loss=P, loss_burst=L, latency_ms=MS, jitter_ms=MS, duplicate=P, "
+                   "outage=V@T0-T1, dropout=V@T, gust=T:N,E,D:S, turbulence=light|moderate|severe, "
+                   "sensor_noise=P,V (docs/missions.md, Faults)")
     p.set_defaults(func=run_run)
 
 
@@ -94,7 +99,8 @@ def load_with_overrides(args: argparse.Namespace, field: FieldKind | None = None
     m = load_flight(resolve_mission(args.mission))
     fld = field if field is not None else (FieldKind(args.field) if getattr(args, "field", None) else None)
     return m.with_overrides(field=fld, vehicles=args.vehicles, duration_s=args.duration, seed=args.seed,
-                            wind_ned_m_s=tuple(args.wind) if args.wind else None)
+                            wind_ned_m_s=tuple(args.wind) if args.wind else None,
+                            faults=getattr(args, "fault", None))
 
 
 def report(res: RunResult, stream: TextIO | None = None) -> None:
@@ -140,6 +146,14 @@ def refuse_bad_endpoint(args: argparse.Namespace, mission: FlightMission) -> Non
                                f"({exc.strerror})") from exc
     if args.wind:
         raise CommandLineError("--wind applies to in-process flights only (the endpoint owns its air)")
+    flags = {str(f).partition("=")[0].strip() for f in getattr(args, "fault", None) or ()}
+    for key in mission.faults.in_process_only:  # gust, turbulence: the endpoint's air is its own
+        if key in flags:
+            raise CommandLineError(f"--fault {key} applies to in-process flights only (the endpoint owns "
+                                   f"its air)")
+        raise FlightConfigError(mission.path, f"faults.{key}", "applies to in-process flights only (the "
+                                f"endpoint {args.endpoint} owns its air): fly without --endpoint, or "
+                                f"without it")
 
 
 def run_run(args: argparse.Namespace) -> int:

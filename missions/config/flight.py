@@ -19,6 +19,8 @@ Layout (every key with its default in ``docs/missions.md``)::
     [safety]     min_separation_m (default 8; 0 turns the vertical separation off, docs/missions.md)
     [vehicle_params]  PX4 parameters (FW_AIRSPD_TRIM = 16.0, ...; names of missions.client.VEHICLE_PARAMS)
                  that override what the vehicles answer at connect
+    [faults]     optional: loss, loss_burst, latency_ms, jitter_ms, duplicate, outage, dropout, gust,
+                 turbulence, sensor_noise (missions/config/faults.py; ``dngvf run --fault KEY=VALUE``)
     [planning], [[obstacle]]   optional: plan the strip around obstacles (Remark 5) before flying;
                  read by missions/config/plan.py (docs/planning.md). planning.reference, closed and
                  formation_radius must describe [surface]'s strip: the surface flown is the one planned.
@@ -31,8 +33,9 @@ caller plans once and passes the :class:`PlannedFlight` on (``flown_surface(plan
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from enum import Enum
 from pathlib import Path
@@ -48,6 +51,7 @@ from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from guidance.planning import PlanResult, plan_surface, surface_clearance
 from guidance.ptframe import APPENDIX_B_POINTS, PTFrameSurface
 from missions.client import VEHICLE_PARAMS, check_vehicle_params
+from missions.config.faults import FaultPlan, parse_faults
 from missions.config.kinds import FieldKind, GraphKind
 from missions.config.plan import PlanConfig, PlanConfigError, parse_plan, point3
 from missions.config.toml import ConfigError, Table, load_toml
@@ -186,6 +190,8 @@ class FlightMission:
     min_separation_m: float = 8.0
     # [planning] and [[obstacle]] (None without them): the strip is planned before flying
     plan: PlanConfig | None = None
+    # [faults] (none by default): what is done to the links and the air (missions/config/faults.py)
+    faults: FaultPlan = dataclasses.field(default_factory=FaultPlan)
 
     @property
     def obstacles(self) -> tuple[Obstacle, ...]:
@@ -235,8 +241,10 @@ class FlightMission:
 
     def with_overrides(self, *, field: FieldKind | None = None, vehicles: int | None = None,
                        duration_s: float | None = None, seed: int | None = None,
-                       wind_ned_m_s: tuple[float, float, float] | None = None) -> FlightMission:
-        """The mission with command-line overrides, validated as the file is (key ``--option``)."""
+                       wind_ned_m_s: tuple[float, float, float] | None = None,
+                       faults: Sequence[str] | None = None) -> FlightMission:
+        """The mission with command-line overrides, validated as the file is (key ``--option``;
+        ``faults``: the ``--fault KEY=VALUE`` flags, laid over [faults] key by key)."""
         m = self
         if field is not None:
             if not isinstance(field, FieldKind):
@@ -248,6 +256,10 @@ class FlightMission:
                 raise FlightConfigError(self.path, "--vehicles",
                                         f"must be an integer in [1, {self.vehicles}], got {vehicles!r}")
             m = replace(m, vehicles=vehicles)  # the first N; an even spread re-spreads over N
+            for key, v in m.faults.vehicles():
+                if v >= vehicles:
+                    raise FlightConfigError(self.path, "--vehicles", f"faults.{key} names vehicle {v}, "
+                                            f"not among the first {vehicles}")
         if duration_s is not None:
             if not is_positive_number(duration_s):
                 raise FlightConfigError(self.path, "--duration", f"must be > 0, got {duration_s!r}")
@@ -265,6 +277,10 @@ class FlightMission:
                 raise FlightConfigError(self.path, "--wind", f"expected 3 finite numbers of at most "
                                         f"{MAX_WIND_M_S:g} m/s each, got {wind_ned_m_s!r}")
             m = replace(m, wind_ned_m_s=w)
+        if faults:
+            m = replace(m, faults=m.faults.with_flags(self.path, faults, vehicles=m.vehicles,
+                                                      error=FlightConfigError))
+            _check_turbulence(m, "--fault turbulence")
         return m
 
     def to_dict(self) -> dict[str, Any]:
@@ -295,8 +311,17 @@ class FlightMission:
             "log": {"rate_hz": self.log_rate_hz},
             "safety": {"min_separation_m": self.min_separation_m},
             **({"vehicle_params": dict(self.vehicle_params)} if self.vehicle_params else {}),
+            **({"faults": self.faults.to_dict()} if self.faults.any else {}),
             **({} if self.plan is None else _plan_tables(self.plan)),
         }
+
+
+def _check_turbulence(mission: FlightMission, key: str) -> None:
+    """[faults] turbulence names the model by level: refused beside [sim]'s own turbulence."""
+    if mission.faults.turbulence is not None and mission.turbulence is not TurbulenceKind.NONE:
+        raise FlightConfigError(mission.path, key, f"sets the turbulence by level "
+                               f"({mission.faults.turbulence.value}), but sim.turbulence = "
+                               f"{mission.turbulence.value!r} sets it too: give one of them")
 
 
 def plan_strip(mission: FlightMission, progress: Callable[[int], None] | None = None) -> PlannedFlight | None:
@@ -512,6 +537,7 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
         raise FlightConfigError(p, "vehicle_params", f"out of range with the airframe's other values: "
                                 f"{exc}") from exc
     vp.done()
+    faults = parse_faults(top.table("faults", {}), vehicles=vehicles)
     top.ignore("planning", "obstacle")  # read by _parse_planning below
     top.done()
     plan = _parse_planning(data, p, reference, closed, radius)
@@ -526,8 +552,10 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
         duration_s=duration, end=end, project_tau=project_tau, settle_s=settle, window_end_s=wend,
         seed=seed, wind_ned_m_s=wind, turbulence=turb, turbulence_wind_m_s=turb_wind,
         turbulence_severity=turb_sev, log_rate_hz=log_rate, vehicle_params=vehicle_params, plan=plan,
+        faults=faults,
         min_separation_m=min_sep,
     )
+    _check_turbulence(mission, "faults.turbulence")
     try:
         surface = mission.build_surface()
     except (ValueError, TypeError) as exc:  # guidance errors subclass these

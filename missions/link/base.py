@@ -13,9 +13,13 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from autopilot.modes import LandedState, Mode, Result, VtolState
 from autopilot.validation import is_finite_number, is_positive_number
+
+if TYPE_CHECKING:
+    from missions.link.faults import LinkFaults
 
 __all__ = [
     "PX4_DISTINCT_API_PORTS",
@@ -152,6 +156,7 @@ class Link(ABC):
 
     hears_heartbeats = False  # True when HEARTBEATs are heard apart from positions (MAVLink)
     carries_wire = False  # True when observers are told every frame sent and received (on_wire)
+    faults: LinkFaults | None = None  # the faults this link applies (missions.link.faults); None: none
 
     def __init__(self, n: int, *, stream_hz: float, stale_after_s: float) -> None:
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:

@@ -35,6 +35,7 @@ from missions.link.base import (
     px4_api_port,
 )
 from missions.link.clock import VehicleClock
+from missions.link.faults import FaultySocket, LinkFaults, with_noise
 
 __all__ = ["MavlinkLink"]
 
@@ -71,10 +72,11 @@ _SIM_TO_PX4_CMD = {Mode.HOLD: Px4Mode.AUTO_LOITER, Mode.OFFBOARD: Px4Mode.OFFBOA
 class _Peer:
     """What the link knows of one vehicle: socket, parser, address, the latest of each message."""
 
-    def __init__(self, index: int, sock: socket.socket, sysid: int, key: bytes | None,
+    def __init__(self, index: int, sock: socket.socket | FaultySocket, sysid: int, key: bytes | None,
                  own: tuple[int, int]) -> None:
         self.index = index
         self.sock = sock
+        self.noise: tuple[Vec3, Vec3] | None = None  # the last position's sensor noise (faults)
         self.sysid = sysid
         self.wire = MavlinkPeer(own[0], own[1], signing_key=key)
         self.mav = self.wire.mav  # encodes the messages
@@ -119,7 +121,12 @@ class MavlinkLink(Link):
     Without ``ports`` the ports are PX4 SITL's, :func:`px4_api_port` (``base_port + i``); PX4 sends
     every instance from 9 on to ``base_port + 9``, so more than 10 vehicles need explicit ``ports``
     (``dngvf sim`` serves ``port + i`` for any i: ``ports=tuple(range(base, base + n))``); that case is
-    refused with a :class:`LinkError` rather than guessed."""
+    refused with a :class:`LinkError` rather than guessed.
+
+    ``faults`` (:class:`~missions.link.faults.LinkFaults`) puts a
+    :class:`~missions.link.faults.FaultySocket` between the link and each vehicle's socket: every
+    datagram either way passes that vehicle's channel (loss, delay, duplicates, outages), and each
+    GLOBAL_POSITION_INT gets its sensor noise."""
 
     hears_heartbeats = True
     carries_wire = True
@@ -130,7 +137,7 @@ class MavlinkLink(Link):
                  stream_hz: float = 20.0, stale_after_s: float = 1.0, command_timeout_s: float = 0.5,
                  command_retries: int = 3, system_id: int = 245, component_id: int = 191,
                  signing_key: bytes | None = None,
-                 stream_rates: dict[int, float] | None = None) -> None:
+                 stream_rates: dict[int, float] | None = None, faults: LinkFaults | None = None) -> None:
         super().__init__(n, stream_hz=stream_hz, stale_after_s=stale_after_s)
         if ports is None and n > PX4_DISTINCT_API_PORTS:
             raise LinkError(
@@ -163,9 +170,14 @@ class MavlinkLink(Link):
         self._rates = rates
         self._hb_next = 0.0
         self._peers: list[_Peer] = []
+        if faults is not None and (not isinstance(faults, LinkFaults) or faults.n != n):
+            raise LinkError(f"faults must be LinkFaults for {n} vehicles, got {faults!r}")
+        self.faults = faults
         try:
             for k, (port, sid) in enumerate(zip(ports, sysids, strict=True)):
-                sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                # with faults, the shim between this link and the vehicle's socket
+                sk = raw if faults is None else FaultySocket(raw, k, faults, self.clock.now)
                 self._peers.append(_Peer(k, sk, sid, signing_key, self._own))
                 sk.setblocking(False)
                 sk.bind((host, port))
@@ -205,7 +217,7 @@ class MavlinkLink(Link):
             # what has arrived is read before the clock is judged: after a stall of this process the
             # clock has run on, and the messages waiting in the sockets are as fresh as it is
             ready, _, _ = select.select(fds, [], [], 0)
-            for fd in ready:
+            for fd in self._held(ready):
                 self._read(self._by_fd[fd])
             now = time.monotonic()
             t = self.time_s
@@ -225,15 +237,32 @@ class MavlinkLink(Link):
             # machine then streams at 17 Hz instead of 20)
             rate = self.clock.rate
             due = min([self._hb_next, *(nx for nx, sp in zip(self._sp_next, self._sp, strict=True)
-                                        if sp is not None)])
+                                        if sp is not None), *self._held_due()])
             if link_end is not None:
                 due = min(due, link_end)
             wait = min(self._stream_dt, due - t) / rate
             if wall_end is not None:
                 wait = min(wait, wall_end - now)
             ready, _, _ = select.select(fds, [], [], max(0.0, wait))
-            for fd in ready:
+            for fd in self._held(ready):
                 self._read(self._by_fd[fd])
+
+    def _held(self, ready: list[int]) -> list[int]:
+        """The sockets ``select`` found readable, and those whose fault shim holds a datagram now due
+        (the shims' held sends go out here too)."""
+        if self.faults is None:
+            return ready
+        now, out = self.time_s, list(ready)
+        for fd, p in self._by_fd.items():
+            if isinstance(p.sock, FaultySocket):
+                p.sock.flush(now)
+                if p.sock.ready(now) and fd not in out:
+                    out.append(fd)
+        return out
+
+    def _held_due(self) -> list[float]:
+        """Link times the fault shims' held datagrams are due (none without faults)."""
+        return [p.sock.due_s() for p in self._peers if isinstance(p.sock, FaultySocket)]
 
     def pump(self) -> None:
         """Read whatever is waiting (non-blocking) and keep the streams alive."""
@@ -273,6 +302,8 @@ class MavlinkLink(Link):
         kind = m.get_type()
         if kind == "GLOBAL_POSITION_INT":
             p.global_position, p.global_position_t = m, t
+            if self.faults is not None:
+                p.noise = self.faults.noise(p.index)  # one draw per position heard
             if p.home_alt is None:
                 p.home_alt = m.alt / 1000.0 - m.relative_alt / 1000.0
             self._update(p)
@@ -329,6 +360,8 @@ class MavlinkLink(Link):
         p.tel = Telemetry(p.global_position_t, (n, e, d), (g.vx / 100.0, g.vy / 100.0, g.vz / 100.0), p.att,
                           p.airspeed, lat, lon, alt, p.vtol, p.landed, p.mode, p.armed, p.hb_t,
                           p.ready_to_arm, self._wind(p))
+        if p.noise is not None:
+            p.tel = with_noise(p.tel, p.noise, self.origin)
 
     def telemetry(self, i: int) -> Telemetry | None:
         p = self._peers[self._check(i)]

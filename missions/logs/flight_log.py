@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +63,9 @@ class FlightLog:
         self.status = RunStatus.RUNNING
         self.error = ""
         self.tau_substep_limit_hits = 0  # set by the runner: guidance ticks cut to max_tau_substeps
+        # set by the runner with faults: each injected fault as it happens, the channels' counts
+        self.faults: list[dict[str, Any]] = []
+        self.fault_packets: Callable[[], list[dict[str, Any]]] | None = None
         self.write_summary()
 
     # ------------------------------------------------------------------ records
@@ -140,6 +143,8 @@ class FlightLog:
             "metrics": self.metrics().to_dict(self._window),
             "dropped": [list(d) for d in self._dropped],
             "tau_substep_limit_hits": self.tau_substep_limit_hits,
+            "faults": list(self.faults),
+            "fault_packets": self.fault_packets() if self.fault_packets is not None else None,
             "vehicle_params": self.vehicle_params,
             "tlog": ("raw: the MAVLink frames sent and received, as they went over the wire" if self._raw
                      else "encoded: each log sample's telemetry, setpoint and guidance terms as MAVLink "

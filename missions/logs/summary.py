@@ -35,7 +35,8 @@ __all__ = [
 SUMMARY_KEYS: tuple[str, ...] = (
     "mission", "mission_file", "field", "seed", "vehicles", "link", "status", "complete", "error",
     "packages", "sim_time_s", "wall_time_s", "real_time_factor", "formation_start_s",
-    "formation_time_s", "metrics", "dropped", "tau_substep_limit_hits", "vehicle_params", "tlog", "files",
+    "formation_time_s", "metrics", "dropped", "faults", "fault_packets", "tau_substep_limit_hits",
+    "vehicle_params", "tlog", "files",
     "mission_config",
 )
 
