@@ -28,7 +28,7 @@ KT = 0.514444  # [m/s]
 # light air at 80 m (σ_u = 1.1, σ_w = 0.77 m/s); index 3 would give ~2 m/s, more than moderate
 SEVERITY = 1
 TO = {"N": (1.0, 0.0), "E": (0.0, 1.0), "S": (-1.0, 0.0), "W": (0.0, -1.0)}  # where the wind blows to
-KEYS = ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min_distance_m")
+KEYS = ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min_separation_m")
 
 
 def fly(field: FieldKind, wind: tuple[float, float, float], duration: float, seed: int, out: Path,

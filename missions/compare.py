@@ -127,7 +127,7 @@ def load_run(path: Path | str) -> RunRecord:
 
 # -- table ---------------------------------------------------------------------------------------
 
-_TABLE_KEYS = ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min_distance_m",
+_TABLE_KEYS = ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min_separation_m",
                "min_obstacle_distance_m")
 
 
@@ -151,7 +151,7 @@ def format_table(runs: Sequence[RunRecord]) -> str:
     rows = table_rows(runs)
     obst = any(r["min_obstacle_distance_m"] is not None for r in rows)  # a mission with obstacles
     head = (f"{'run':<28} {'field':<6} {'n':>2} {'window [s]':>12} {'avg‖e_s‖ m':>11} {'avg|e_c1|':>10} "
-            f"{'avg|e_c2|':>10} {'bank°':>6} {'min TAS':>7} {'min d m':>7} "
+            f"{'avg|e_c2|':>10} {'bank°':>6} {'min TAS':>7} {'min sep':>7} "
             + (f"{'obst m':>7} " if obst else "")
             + f"{'sim s':>6} {'wall s':>6} {'RTF':>5}  status")
     lines = [head, "-" * len(head)]
@@ -163,7 +163,7 @@ def format_table(runs: Sequence[RunRecord]) -> str:
             f"{name:<28} {r['field'].upper():<6} {r['vehicles'] or 0:>2} {win:>12} "
             f"{_cell(r['avg_es'], '.3f'):>11} {_cell(r['avg_ec1'], '.4f'):>10} "
             f"{_cell(r['avg_ec2'], '.4f'):>10} {_cell(r['max_bank_deg'], '.1f'):>6} "
-            f"{_cell(r['min_airspeed_m_s'], '.1f'):>7} {_cell(r['min_distance_m'], '.1f'):>7} "
+            f"{_cell(r['min_airspeed_m_s'], '.1f'):>7} {_cell(r['min_separation_m'], '.1f'):>7} "
             + (f"{_cell(r['min_obstacle_distance_m'], '.2f'):>7} " if obst else "")
             + f"{_cell(r['sim_time_s'], '.0f'):>6} {_cell(r['wall_time_s'], '.1f'):>6} "
             f"{_cell(r['real_time_factor'], '.1f'):>5}  {r['status']}")

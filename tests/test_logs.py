@@ -18,9 +18,11 @@ from helpers import tlog_messages
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.modes import LandedState, Mode, VtolState
 from missions.cli import main
 from missions.client import Stage
 from missions.config.flight import load_flight, resolve_mission
+from missions.link import Telemetry
 from missions.logs import (
     CSV_COLUMNS,
     RunDirExistsError,
@@ -29,6 +31,7 @@ from missions.logs import (
     package_versions,
     prepare_run_dir,
 )
+from missions.logs.summary import MetricsAccumulator
 from missions.runner import Runner, make_link
 
 
@@ -78,7 +81,7 @@ def test_interrupted_run_leaves_readable_logs(tmp_path: Path, exc: type[BaseExce
     assert s["error"] == ("interrupted (Ctrl-C)" if exc is KeyboardInterrupt else "RuntimeError: stop here")
     assert 40 < s["sim_time_s"] < 50 and s["formation_time_s"] > 5
     assert s["metrics"]["avg_es"] is None  # the 15 s window start was never reached
-    assert s["metrics"]["max_bank_deg"] is not None and s["metrics"]["min_distance_m"] > 0
+    assert s["metrics"]["max_bank_deg"] is not None and s["metrics"]["min_separation_m"] > 0
     with (out / "log.csv").open(newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert tuple(rows[0]) == CSV_COLUMNS and 40 < float(rows[-1]["time_s"]) < 50
@@ -243,3 +246,21 @@ def test_tlog_framing(tmp_path: Path) -> None:
     assert a.get_type() == "HEARTBEAT" and a.get_srcSystem() == 3
     assert a._timestamp == pytest.approx(1.7e9 + 1.5)
     assert b.get_type() == "ATTITUDE" and b.roll == pytest.approx(0.1) and b.get_seq() == 1
+
+
+def test_min_separation_over_the_flight_and_after_the_settle_time() -> None:
+    """The least CG-to-CG distance of any pair: over every sample (with its pair and time), and over
+    the formation samples from the window's start (settle_s) on; computed here by hand."""
+    def tel(n: float, e: float, d: float) -> Telemetry:
+        return Telemetry(0.0, (n, e, d), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 15.0, 0.0, 0.0, 0.0,
+                         VtolState.FW, LandedState.IN_AIR, Mode.OFFBOARD, True)
+
+    acc = MetricsAccumulator(3)
+    # before formation: 2 m between 0 and 1; formation at 10 s: 5 m (1-2); at 60 s: 6 m (0-2)
+    acc.distances(1.0, [tel(0, 0, -80), tel(2, 0, -80), tel(0, 50, -80)], None)
+    acc.distances(11.0, [tel(0, 0, -80), tel(0, 30, -80), tel(0, 35, -80)], 10.0)
+    acc.distances(61.0, [tel(0, 0, -80), tel(0, 30, -80), tel(0, 6, -80)], 60.0)
+    acc.distances(62.0, [tel(0, 0, -80), None, tel(0, 40, -80)], 61.0)  # a vehicle not heard: skipped
+    m = acc.result((50.0, 100.0)).to_dict((50.0, 100.0))
+    assert (m["min_separation_m"], m["min_separation_pair"], m["min_separation_time_s"]) == (2.0, [0, 1], 1.0)
+    assert m["min_separation_formation_m"] == 6.0

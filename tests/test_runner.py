@@ -31,7 +31,7 @@ N, DURATION = 3, 60.0
 # 1 m/s wind or light turbulence. Measured over those (the calm run; 1 m/s from N, E, S, W;
 # MIL-F-8785C at 3 m/s, severity 1, seeds 1-3; this mission, numpy 2.4.6, scipy 1.17.1, JSBSim 1.3.3):
 #   avg_es 3.40-7.45 m, avg_ec1 1.99-3.55, max bank 26.8-31.4°, min airspeed 12.3-12.9 m/s,
-#   min distance 13.6-15.0 m, formation start 34.2-34.7 s.
+#   min separation 13.6-15.0 m, formation start 34.2-34.7 s.
 # The calm run is well conditioned (a steady 1e-9, 1e-6 or 1e-3 m/s wind moves avg_es by < 1e-3 m),
 # and is held to docs/missions.md's figures (DNGVF 3.41 m / 2.09) within half those ranges (GVF's
 # 27.4 / 27.5 are far outside).
@@ -143,7 +143,7 @@ def test_summary_keys_and_metrics(run_dir: tuple[Path, list[Progress]]) -> None:
                                                                             rel=0.05)
     m = s["metrics"]
     assert m["window_s"] == pytest.approx([50.0, 60.0])
-    for k in ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min_distance_m"):
+    for k in ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min_separation_m"):
         assert isinstance(m[k], float) and math.isfinite(m[k]), k
     assert m["avg_es"] == pytest.approx(AVG_ES_M, abs=AVG_ES_TOL)
     assert m["avg_ec1"] == pytest.approx(AVG_EC1, abs=AVG_EC1_TOL)
@@ -156,7 +156,7 @@ def test_summary_keys_and_metrics(run_dir: tuple[Path, list[Progress]]) -> None:
     # above the stall speed, at or below cruise (TECS trims to 15 m/s; measured 12.3-12.9 m/s)
     assert tecs.airspeed.fw_airspd_stall < m["min_airspeed_m_s"] < tecs.airspeed.fw_airspd_trim
     # on the ground they stand 15 m apart, the least distance can only be smaller (measured 13.6-15.0)
-    assert 12.0 < m["min_distance_m"] <= 15.0
+    assert 12.0 < m["min_separation_m"] <= 15.0
     assert s["mission_config"]["team"]["vehicles"] == N
     # every vehicle's parameters as flown: the firmware answered each with its own set's value
     assert len(s["vehicle_params"]) == N
@@ -452,7 +452,7 @@ def test_under_dngvf_the_team_leaves_the_grid_and_joins_up_8_m_apart_or_more(tmp
         runs[name] = fly(dataclasses.replace(m, min_separation_m=min_sep), tmp_path / name).summary
     on, off = runs["on"]["metrics"], runs["off"]["metrics"]
     assert runs["on"]["status"] == "complete" and runs["on"]["dropped"] == []
-    assert on["min_distance_m"] >= 8.0, on["min_distance_m"]
-    assert off["min_distance_m"] < 8.0  # the case it is for (measured 2.5 m)
+    assert on["min_separation_m"] >= 8.0, on["min_separation_m"]
+    assert off["min_separation_m"] < 8.0  # the case it is for (measured 2.5 m)
     for key in ("avg_es", "avg_ec1"):
         assert on[key] <= 1.1 * off[key], (key, on[key], off[key])

@@ -120,7 +120,7 @@ def report(res: RunResult, stream: TextIO | None = None) -> None:
           f"  avg‖e_s‖ {f(m['avg_es'], '.3f')} m   avg|e_c1| {f(m['avg_ec1'], '.4f')}   "
           f"avg|e_c2| {f(m['avg_ec2'], '.4f')}   (window {win})\n"
           f"  max bank {f(m['max_bank_deg'], '.1f')}°   min airspeed {f(m['min_airspeed_m_s'], '.1f')} m/s   "
-          f"min distance {f(m['min_distance_m'], '.1f')} m\n{obst}"
+          f"min separation {f(m['min_separation_m'], '.1f')} m\n{obst}"
           f"  sim {s['sim_time_s']:.1f} s in {s['wall_time_s']:.1f} s wall "
           f"(real-time factor {f(s['real_time_factor'], '.1f')})   logs: {res.out_dir}", file=out)
     if s.get("error"):

@@ -101,7 +101,7 @@ class FlightLog:
                 checkpoint = True
             present = [t for t in (tels[i] for i in ticks) if t is not None]
             self._acc.tick(t_form, list(ticks.values()), present)
-        self._acc.distances(time_s, tels, ticks is not None)
+        self._acc.distances(time_s, tels, t_form)
         self._acc.obstacle_distances(time_s, tels)
         for i, (tel, sp) in enumerate(zip(tels, setpoints, strict=True)):
             if tel is None:

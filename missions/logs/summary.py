@@ -82,10 +82,10 @@ class Metrics:
     avg_ec2: float | None
     max_bank_deg: float | None
     min_airspeed_m_s: float | None
-    min_distance_m: float | None
-    min_distance_time_s: float | None
-    min_distance_pair: tuple[int, int] | None
-    min_distance_formation_m: float | None
+    min_separation_m: float | None  # whole flight
+    min_separation_time_s: float | None
+    min_separation_pair: tuple[int, int] | None
+    min_separation_formation_m: float | None  # from the window's start (settle_s) on
     # with obstacles only: per vehicle, per obstacle the least signed distance (None: no telemetry)
     obstacle_names: tuple[str, ...] = ()
     obstacle_distances_m: tuple[tuple[float | None, ...], ...] = ()
@@ -100,11 +100,13 @@ class Metrics:
                       "at the guidance ticks, window_s in seconds after the formation phase starts",
             "max_bank_deg": self.max_bank_deg, "min_airspeed_m_s": self.min_airspeed_m_s,
             "bank_airspeed_over": "formation phase, at the guidance ticks",
-            "min_distance_m": self.min_distance_m, "min_distance_time_s": self.min_distance_time_s,
-            "min_distance_pair": list(self.min_distance_pair) if self.min_distance_pair else None,
-            "min_distance_formation_m": self.min_distance_formation_m,
-            "min_distance_over": "whole flight (min_distance_m) and formation phase, CG to CG, sampled "
-                                 "from telemetry at every log sample",
+            "min_separation_m": self.min_separation_m,
+            "min_separation_time_s": self.min_separation_time_s,
+            "min_separation_pair": list(self.min_separation_pair) if self.min_separation_pair else None,
+            "min_separation_formation_m": self.min_separation_formation_m,
+            "min_separation_over": "CG to CG, every pair, from telemetry at every log sample: the whole "
+                                   "flight (min_separation_m, its time and pair) and the formation "
+                                   "flight after the settle time (min_separation_formation_m)",
         }
         if self.obstacle_names:
             mo = self.min_obstacle
@@ -140,7 +142,7 @@ class MetricsAccumulator:
         self.min_dist = math.inf
         self.min_dist_t = math.nan
         self.min_pair: tuple[int, int] | None = None
-        self.min_dist_form = math.inf
+        self.form_dist: list[tuple[float, float]] = []  # (formation time, least distance) per sample
 
     def tick(self, t_form: float, samples: Sequence[TickSample], tels: Sequence[Telemetry]) -> None:
         if samples:
@@ -152,7 +154,9 @@ class MetricsAccumulator:
             self.max_bank = max(self.max_bank, abs(math.degrees(tel.euler_rad[0])))
             self.min_airspeed = min(self.min_airspeed, tel.airspeed_m_s)
 
-    def distances(self, time_s: float, tels: Sequence[Telemetry | None], formation: bool) -> None:
+    def distances(self, time_s: float, tels: Sequence[Telemetry | None], t_form: float | None) -> None:
+        """The least CG-to-CG distance of the sample at link time ``time_s`` (``t_form``: its formation
+        time, None before the formation phase)."""
         idx = [i for i, t in enumerate(tels) if t is not None]
         if len(idx) < 2:
             return
@@ -164,8 +168,8 @@ class MetricsAccumulator:
         dmin = float(d[a, b])
         if dmin < self.min_dist:
             self.min_dist, self.min_dist_t, self.min_pair = dmin, time_s, (idx[a], idx[b])
-        if formation:
-            self.min_dist_form = min(self.min_dist_form, dmin)
+        if t_form is not None:
+            self.form_dist.append((t_form, dmin))
 
     def obstacle_distances(self, time_s: float, tels: Sequence[Telemetry | None]) -> None:
         """Least signed distance per vehicle and obstacle; between two samples along the chord (a
@@ -210,7 +214,8 @@ class MetricsAccumulator:
                 avg_es, avg_ec1, avg_ec2 = avg(es), avg(ec[:, 0]), avg(ec[:, 1])
                 win = (float(ts[0]), float(ts[-1]))
         return Metrics(win, avg_es, avg_ec1, avg_ec2, fin(self.max_bank), fin(self.min_airspeed),
-                       fin(self.min_dist), fin(self.min_dist_t), self.min_pair, fin(self.min_dist_form),
+                       fin(self.min_dist), fin(self.min_dist_t), self.min_pair,
+                       fin(min((d for t, d in self.form_dist if t >= window[0] - 1e-9), default=math.inf)),
                        tuple(o.name for o in self.obstacles),
                        tuple(tuple(fin(x) for x in row) for row in self.obs_min), self.min_obs)
 
