@@ -544,3 +544,37 @@ def test_every_fault_at_once_completes_with_a_summary_that_says_what_happened(tm
     cfg = s["mission_config"]
     assert isinstance(cfg, dict) and cfg["faults"]["outage"] == ["1@2-3", "all@4-4.5"]
     assert RunStatus(s["status"]) in (RunStatus.COMPLETE, RunStatus.PARTIAL)
+
+
+def test_dngvf_run_with_a_fault_says_so(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    assert main(["run", "sitl_8vtol", "--out", str(out), "--quiet", "--vehicles", "2", "--duration", "4",
+                 "--fault", "outage=1@1-1.5", "--fault", "latency_ms=50"]) == 0
+    text = capsys.readouterr().out
+    assert "  faults: 3 injected (link, outage, outage_end; summary.json faults, events.log)" in text
+    s = json.loads((out / "summary.json").read_text())
+    assert s["mission_config"]["faults"] == {"latency_ms": 50.0, "outage": ["1@1-1.5"]}
+
+
+@pytest.mark.slow
+def test_a_mission_over_mavlink_through_the_shim_completes(tmp_path: Path) -> None:
+    """``dngvf run --endpoint`` to ``dngvf sim`` (2 vehicles at 4x) through 10 % loss and 50 ms of
+    latency (plus 20 ms of jitter) each way: the mission completes, the counts show the loss, and every
+    vehicle flew the formation phase in OFFBOARD."""
+    from mavlink_helpers import dngvf_sim, free_port_block
+
+    base, speed = free_port_block(4), 4.0
+    out = tmp_path / "udp"
+    with dngvf_sim(2, base, speed, params={"COM_OF_LOSS_T": speed * 1.0}):
+        assert main(["run", "sitl_8vtol", "--out", str(out), "--vehicles", "2", "--duration", "15",
+                     "--quiet", "--endpoint", f"udp://127.0.0.1:{base}", "--fault", "loss=0.1",
+                     "--fault", "latency_ms=50", "--fault", "jitter_ms=20"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] and s["dropped"] == [] and [f["kind"] for f in s["faults"]] == ["link"]
+    for per in s["fault_packets"]:
+        for direction in ("up", "down"):
+            c = per[direction]
+            assert c["sent"] > 200 and abs(c["lost"] / c["sent"] - 0.1) < 4 * math.sqrt(0.09 / c["sent"])
+    with (out / "log.csv").open(newline="") as fh:
+        form = [r for r in csv.DictReader(fh) if r["t_formation_s"]]
+    assert form and all(r["mode"] == "OFFBOARD" for r in form)

@@ -123,6 +123,10 @@ def report(res: RunResult, stream: TextIO | None = None) -> None:
           f"min separation {f(m['min_separation_m'], '.1f')} m\n{obst}"
           f"  sim {s['sim_time_s']:.1f} s in {s['wall_time_s']:.1f} s wall "
           f"(real-time factor {f(s['real_time_factor'], '.1f')})   logs: {res.out_dir}", file=out)
+    if s.get("faults"):  # each also in events.log, with its time
+        kinds = dict.fromkeys(f["kind"] for f in s["faults"])
+        print(f"  faults: {len(s['faults'])} injected ({', '.join(kinds)}; summary.json faults, "
+              f"events.log)", file=out)
     if s.get("error"):
         print(f"  {s['error']}", file=out)
 

@@ -26,8 +26,9 @@ key                 value
 In the file a repeatable key takes one string or a list of strings, ``sensor_noise`` the string or a
 list ``[P, V]``; the numbers are TOML numbers. On the command line each ``--fault KEY=VALUE`` sets one
 key; a key given there replaces the file's key (the repeatable ones: all the flags' entries replace the
-file's list); a key that is not repeatable may be given once. Errors name the file or the flag, the key
-and the reason (:class:`FaultConfigError`, a :class:`~missions.config.toml.ConfigError`).
+file's list); a key that is not repeatable may be given once. Errors name the file, the key (``faults.K``
+or ``--fault K``) and the reason: a :class:`~missions.config.toml.ConfigError` of the caller's class
+(a flight file's ``FlightConfigError``; :class:`FaultConfigError` by default).
 """
 
 from __future__ import annotations
@@ -210,11 +211,6 @@ class FaultPlan:
         """(key, vehicle) of every fault that names a vehicle."""
         return (tuple(("outage", o.vehicle) for o in self.outages if o.vehicle is not None)
                 + tuple(("dropout", d.vehicle) for d in self.dropouts))
-
-    def describe(self) -> str:
-        """One line: every key that is on with its value, as ``--fault`` would give it."""
-        return ", ".join(f"{k}={v}" for k, vs in self.to_dict().items()
-                         for v in (vs if isinstance(vs, list) and k in REPEATABLE else [vs]))
 
     def to_dict(self) -> dict[str, Any]:
         """The keys that are on, as a ``[faults]`` table (what :func:`parse_faults` reads back)."""
