@@ -578,3 +578,21 @@ def test_a_mission_over_mavlink_through_the_shim_completes(tmp_path: Path) -> No
     with (out / "log.csv").open(newline="") as fh:
         form = [r for r in csv.DictReader(fh) if r["t_formation_s"]]
     assert form and all(r["mode"] == "OFFBOARD" for r in form)
+
+
+@pytest.mark.parametrize(("latency_ms", "answered"), [(200.0, True), (500.0, True), (900.0, True),
+                                                      (1800.0, False)])
+def test_a_command_over_a_slow_link_is_answered_by_the_back_off(latency_ms: float, answered: bool) -> None:
+    """The tries wait 0.5, 1 and 2 s and an ACK to any try answers the command (as a COMMAND_ACK names
+    the command, not the try): a round trip under 3.5 s is answered — 500 ms each way (1 s) was not
+    when every try waited 0.5 s and took only its own answer — and one of 3.6 s is not."""
+    link = InProcessLink(World(WorldConfig(n_vehicles=1)),
+                         faults=LinkFaults(FaultPlan(latency_ms=latency_ms), 1, np.random.default_rng(0)))
+    t0 = link.time_s
+    ack = link.arm(0)
+    took = link.time_s - t0
+    if answered:
+        assert ack.accepted, ack
+        assert took == pytest.approx(2 * latency_ms / 1000.0, abs=0.02)  # one round trip
+    else:
+        assert ack.timed_out and took == pytest.approx(0.5 + 1.0 + 2.0, abs=0.02)

@@ -327,9 +327,9 @@ def test_command_times_out_with_result_none(fake_on_clock: Any) -> None:
     ack = link.arm(0)
     took = link.time_s - t0
     assert ack.result is None and ack.timed_out and ack.command == "arm"
-    # 2 tries × 0.15 s on the link's clock; each try ends at the first pass of the loop past its
-    # deadline, which comes at most one wake-up latency late
-    assert "2 tries" in ack.reason and 0.30 - 1e-9 <= took <= 0.30 + 2 * LOAD_S + 1e-9
+    # 2 tries, 0.15 s then twice that (the back-off) on the link's clock; each try ends at the first
+    # pass of the loop past its deadline, which comes at most one wake-up latency late
+    assert "2 tries" in ack.reason and 0.45 - 1e-9 <= took <= 0.45 + 2 * LOAD_S + 1e-9
     # (the stream rates asked for at first contact, SET_MESSAGE_INTERVAL, aside)
     longs = [m for _, m in v.of("COMMAND_LONG") if m.command != mavlink.MAV_CMD_SET_MESSAGE_INTERVAL]
     assert [m.command for m in longs] == [400, 400] and [m.confirmation for m in longs] == [0, 1]
@@ -440,10 +440,10 @@ def test_mavlink_attitude_stream_at_20_hz_until_stopped(fake_on_clock: Any) -> N
     # a new setpoint replaces the old one in the stream, which also runs while a command waits
     link.set_attitude_target(0, _q(-0.2), 0.5)
     n0 = len(v.of("SET_ATTITUDE_TARGET"))
-    assert link.arm(0).timed_out  # 2 × 0.15 s with no ACK, each try ending ≤ LOAD_S late
+    assert link.arm(0).timed_out  # 0.15 + 0.30 s with no ACK, each try ending ≤ LOAD_S late
     sp = v.of("SET_ATTITUDE_TARGET")[n0 - 1:]
-    # the new one at once, then one per 50 ms over the [0.30, 0.34] s the command waited: 6 more
-    assert len(sp) == 7 and all(abs(m.q[1] + math.sin(0.1)) < 1e-6 for _, m in sp)
+    # the new one at once, then one per 50 ms over the [0.45, 0.49] s the command waited: 9 more
+    assert len(sp) == 10 and all(abs(m.q[1] + math.sin(0.1)) < 1e-6 for _, m in sp)
     _on_the_grid([m.time_boot_ms for _, m in sp], LOAD_S)
     assert link.streaming(0)
     link.stop_stream(0)

@@ -61,8 +61,9 @@ __all__ = [
 # in-process telemetry packets per second and vehicle: the GLOBAL_POSITION_INT rate the MAVLink link
 # asks every vehicle for (missions.link.mavlink.CLIENT_STREAM_RATES)
 TELEMETRY_HZ = 20.0
-# an in-process command over a faulty link is answered as MavlinkLink answers one: each try waits
-# this long (link time) for its ACK, this many tries (MavlinkLink's command_timeout_s, command_retries)
+# an in-process command over a faulty link is answered as MavlinkLink answers one: the first try waits
+# this long (link time) for an ACK, each next one twice the last, this many tries (MavlinkLink's
+# command_timeout_s, command_retries); an ACK to any try answers the command
 COMMAND_TIMEOUT_S = 0.5
 COMMAND_TRIES = 3
 # the fault generator's spawn key under the mission seed: the world's turbulence draws from

@@ -63,7 +63,7 @@ class InProcessLink(Link):
         self._flight: list[tuple[float, int, int, str, Any]] = []
         self._order = itertools.count()
         self._sample_k = math.ceil(world.time_s * TELEMETRY_HZ - 1e-9)
-        self._awaiting: int | None = None  # the command attempt whose answer is awaited ...
+        self._awaiting: set[int] = set()  # the tries of the command whose answer is awaited ...
         self._answer: LinkAck | None = None  # ... and the answer, once one has come back
         self._changes: list[WorldChange] = ([] if faults is None else
                                             faults.world_changes(world.wind_ned_m_s))
@@ -170,12 +170,14 @@ class InProcessLink(Link):
         elif kind == "command":  # the vehicle acts on every copy; its answer goes back down
             attempt, name, command, args = payload
             ack = command(i, *args)
-            assert self.faults is not None
-            self._send(i, self.faults.downlink(i).offer(now), "answer",
-                       (attempt, LinkAck(name, ack.result, ack.reason)))
+            if self.faults is not None:
+                self._send(i, self.faults.downlink(i).offer(now), "answer",
+                           (attempt, LinkAck(name, ack.result, ack.reason)))
         elif kind == "answer":
             attempt, ack = payload
-            if attempt == self._awaiting and self._answer is None:  # a late or second answer: dropped
+            # any try's answer answers the command, as a COMMAND_ACK does (it names the command, not
+            # the try); one for a command no longer awaited, or a second one, is dropped
+            if attempt in self._awaiting and self._answer is None:
                 self._answer = ack
 
     def telemetry(self, i: int) -> Telemetry | None:
@@ -193,18 +195,20 @@ class InProcessLink(Link):
         if not self._packets:
             ack = command(i, *args)
             return LinkAck(name, ack.result, ack.reason)
-        assert self.faults is not None
+        if self.faults is None:
+            raise LinkError("a packet-level link needs its faults")
+        self._awaiting, self._answer = set(), None
         try:
-            for _ in range(COMMAND_TRIES):  # as MavlinkLink.command: a try, its ACK awaited, again
-                self._awaiting, self._answer = next(self._order), None
+            for k in range(COMMAND_TRIES):  # as MavlinkLink.command: a try, an ACK awaited, again
+                attempt = next(self._order)
+                self._awaiting.add(attempt)
                 now = self.world.time_s
-                self._send(i, self.faults.uplink(i).offer(now), "command",
-                           (self._awaiting, name, command, args))
-                self._run(now + COMMAND_TIMEOUT_S, done=self._answered)
+                self._send(i, self.faults.uplink(i).offer(now), "command", (attempt, name, command, args))
+                self._run(now + COMMAND_TIMEOUT_S * 2**k, done=self._answered)  # backing off
                 if self._answer is not None:
                     return self._answer
         finally:
-            self._awaiting = self._answer = None
+            self._awaiting, self._answer = set(), None
         return LinkAck(name, None, f"no answer after {COMMAND_TRIES} tries")
 
     def _answered(self) -> bool:

@@ -114,7 +114,9 @@ class MavlinkLink(Link):
     mission frame's (lat, lon, alt AMSL); ``time_scale`` the speed the vehicles are expected to run at
     (vehicle seconds per wall second) until their own clocks have been measured, about two seconds
     after first contact (1 for PX4 SITL or an aircraft; a wrong guess costs nothing after that).
-    ``command_timeout_s`` is wall time (an ACK is a round trip, not vehicle time). ``stream_rates``
+    ``command_timeout_s`` is wall time (an ACK is a round trip, not vehicle time): the first try's
+    wait, each next try waiting twice the last, and an ACK to any try answering the command.
+    ``stream_rates``
     ({MAVLink message id: Hz}, 0 = off; default :data:`CLIENT_STREAM_RATES`) is asked of each vehicle
     when it is first heard and checked by :meth:`configure`; ``{}`` leaves its streams as they are.
 
@@ -496,8 +498,8 @@ class MavlinkLink(Link):
         pp = tuple(params) + (0.0,) * (7 - len(params))
         if p.addr is None:
             return LinkAck(name, None, "vehicle not heard yet")
+        p.acks = [a for a in p.acks if a[0] != command]
         for attempt in range(self._retries):
-            p.acks = [a for a in p.acks if a[0] != command]
             self._send(i, p.mav.command_long_encode(p.sysid, 1, command, attempt, *pp))
             got: list[int] = []
 
@@ -508,7 +510,9 @@ class MavlinkLink(Link):
                         return True
                 return False
 
-            self._pump(wall_end=time.monotonic() + self._timeout, done=done)
+            # each try waits twice the last (0.5, 1, 2 s): with the late ACKs of earlier tries taken
+            # too, a round trip of up to ~3 s is answered (a radio link, a loaded host)
+            self._pump(wall_end=time.monotonic() + self._timeout * 2**attempt, done=done)
             if got:
                 p.acks = [a for a in p.acks if a[0] != command]
                 try:
