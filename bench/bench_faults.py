@@ -72,11 +72,13 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=300.0, help="seconds of formation (default 300)")
     ap.add_argument("--fields", default="dngvf", help="comma-separated fields (default dngvf)")
     ap.add_argument("--jobs", type=int, default=2, help="runs at once (default 2)")
+    ap.add_argument("--only", default="", help="only the cases whose name contains this")
     ap.add_argument("--out", type=Path, help="run directories here (default: a temporary folder)")
     args = ap.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="bench-faults-"))
     jobs = [(name, f, faults, wind, args.duration, out / f"{f}_{i:02d}")
-            for f in args.fields.split(",") for i, (name, faults, wind) in enumerate(CASES)]
+            for f in args.fields.split(",") for i, (name, faults, wind) in enumerate(CASES)
+            if args.only in name or name == "fault-free"]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         runs = list(pool.map(fly, jobs))
     end = args.duration

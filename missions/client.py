@@ -662,6 +662,13 @@ class MissionClient:
             self._members = sorted([*self._members, i])
             self._mode_set_at[i] = math.inf  # no mode check until OFFBOARD is asked again
             self._offboard_seen[i] = False
+            others = [j for j in self._members if j != i]
+            if others:  # its slot in the team's τ (Δ_k[i, j] = desired τ_k^i − τ_k^j), then the
+                # surface point nearest it from there: on the branch of the team (a closed strip's τ
+                # is periodic), and Gauss-Newton starts where the surface is near
+                d = self.plan.guidance.formation.deltas
+                self._tau[i] = [float(np.mean([self._tau[j, k] + d[k, i, j] for j in others]))
+                                for k in range(d.shape[0])]
             self._project_tau([i])
             self._ctl[i].reset(t.euler_rad[0])  # its loops' memory is of before the loss
             self._muted.add(i)  # it catches up with the team, the team does not wait for it
@@ -691,19 +698,28 @@ class MissionClient:
         off = np.asarray(self.plan.guidance.offset_enu, dtype=float)
         x = np.stack([self._enu(tel.position_ned_m) for tel in found.values()]) - off
         idx = np.asarray(members)
-        tau = self._tau[idx].copy()
-        for _ in range(30):
-            f = np.asarray(surf.f(tau))
-            jac = np.asarray(surf.jacobian(tau))
-            step = np.stack([np.linalg.lstsq(jac[k], x[k] - f[k], rcond=None)[0]
-                             for k in range(len(members))])
-            tau = tau + step
-            if float(np.max(np.abs(step))) < 1e-6:
-                break
-        if np.all(np.isfinite(tau)):
-            self._tau[idx] = tau
+        start = self._tau[idx].copy()
+        tau = start.copy()
+        with np.errstate(all="ignore"):
+            for _ in range(30):
+                f = np.asarray(surf.f(tau))
+                jac = np.asarray(surf.jacobian(tau))
+                step = np.stack([np.linalg.lstsq(jac[k], x[k] - f[k], rcond=None)[0]
+                                 for k in range(len(members))])
+                tau = tau + step
+                if not np.all(np.isfinite(tau)) or float(np.max(np.abs(step))) < 1e-6:
+                    break
+            # a vehicle far from the surface can send Gauss-Newton astray (the PT frame's Jacobian is
+            # ill-conditioned away from it): keep the start for any that did not come nearer
+            d0 = np.linalg.norm(x - np.asarray(surf.f(start)), axis=1)
+            ok = np.all(np.isfinite(tau), axis=1)
+            ok[ok] &= np.linalg.norm(x[ok] - np.asarray(surf.f(tau[ok])), axis=1) <= d0[ok] + 1e-9
+        tau[~ok] = start[~ok]
+        self._tau[idx] = tau
+        kept = [members[k] for k in np.nonzero(~ok)[0]]
+        note = f" (kept for {kept}: no nearer point found)" if kept else ""
         self._log(f"τ projected{'' if which is None else f' for {list(members)}'}: "
-                  f"{np.round(tau, 3).tolist()}")
+                  f"{np.round(tau, 3).tolist()}{note}")
 
     def _field(self) -> g.GuidingField:
         members = tuple(self._members)
