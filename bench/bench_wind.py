@@ -4,10 +4,11 @@
                                             [--out DIR]
 
 Every cell: a wind of each speed blowing to north, east, south and west (the calm one once), with
-JSBSim's MIL-F-8785C turbulence for W20 = 15 kt ("light"), flown by both fields with the wind-aware
-controller (``MissionPlan.wind_aware``, the vehicle's own wind estimate). Prints avg‖e_s‖, avg|e_c1|,
-avg|e_c2|, max bank, min airspeed, min distance, whether every vehicle flew to the end, and
-whether DNGVF is below GVF on all three averages. Not a test: it only prints.
+JSBSim's MIL-F-8785C turbulence at the faults' "light" level (W20 = 15 kt, index 2), flown by both
+fields with the wind-aware controller (``MissionPlan.wind_aware``, the vehicle's own wind
+estimate). Prints avg‖e_s‖, avg|e_c1|, avg|e_c2|, max bank, min airspeed, min separation, whether
+every vehicle flew to the end, and whether DNGVF is below GVF on all three averages. Not a test:
+it only prints.
 """
 
 from __future__ import annotations
@@ -17,16 +18,12 @@ import dataclasses
 import tempfile
 from pathlib import Path
 
+from missions.config.faults import TurbulenceLevel
 from missions.config.flight import TurbulenceKind, load_flight, resolve_mission
 from missions.config.kinds import FieldKind
 from missions.runner import Runner, make_link
 
-KT = 0.514444  # [m/s]
-# JSBSim keys MIL-F-8785C on the height above sea level: over our origin (488 m) an 80 m flight is
-# at ~1860 ft, in its blend toward the high-altitude table; index 1 with W20 = 15 kt gives
-# σ_u,v ≈ 0.4-0.7 and σ_w ≈ 0.5-0.8 m/s there (measured, docs/sim.md), about the specification's
-# light air at 80 m (σ_u = 1.1, σ_w = 0.77 m/s); index 3 would give ~2 m/s, more than moderate
-SEVERITY = 1
+LIGHT = TurbulenceLevel.LIGHT  # W20 15 kt at the index measured for 80 m over our origin (docs/missions.md)
 TO = {"N": (1.0, 0.0), "E": (0.0, 1.0), "S": (-1.0, 0.0), "W": (0.0, -1.0)}  # where the wind blows to
 KEYS = ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min_separation_m")
 
@@ -35,8 +32,8 @@ def fly(field: FieldKind, wind: tuple[float, float, float], duration: float, see
         vc: float | None = None) -> dict:
     m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(
         duration_s=duration, wind_ned_m_s=wind, field=field, seed=seed)
-    m = dataclasses.replace(m, turbulence=TurbulenceKind.MILSPEC, turbulence_wind_m_s=15 * KT,
-                            turbulence_severity=SEVERITY, vc=m.vc if vc is None else vc)
+    m = dataclasses.replace(m, turbulence=TurbulenceKind.MILSPEC, turbulence_wind_m_s=LIGHT.w20_m_s,
+                            turbulence_severity=LIGHT.severity, vc=m.vc if vc is None else vc)
     return Runner(m, make_link(m), out).run().summary
 
 

@@ -596,3 +596,39 @@ def test_a_command_over_a_slow_link_is_answered_by_the_back_off(latency_ms: floa
         assert took == pytest.approx(2 * latency_ms / 1000.0, abs=0.02)  # one round trip
     else:
         assert ack.timed_out and took == pytest.approx(0.5 + 1.0 + 2.0, abs=0.02)
+
+
+def _team_es(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Formation time and the team's mean ‖e_s‖ at each guidance tick, from log.csv (the vehicles in
+    the team at that tick)."""
+    es: dict[float, list[float]] = {}
+    with (run_dir / "log.csv").open(newline="") as fh:
+        for r in csv.DictReader(fh):
+            if r["t_formation_s"] and r["es_m"]:
+                es.setdefault(float(r["t_formation_s"]), []).append(float(r["es_m"]))
+    t = np.array(sorted(es))
+    return t, np.array([np.mean(es[k]) for k in t])
+
+
+@pytest.mark.slow
+def test_the_8_vtol_mission_through_20_percent_loss_200_ms_and_a_dropout(tmp_path: Path) -> None:
+    """Issue 15's two bounds, on 120 s of formation (bench/bench_faults.py flies the 300-s grid):
+    through 20 % loss and 200 ms of latency every vehicle flies to the end and avg‖e_s‖, avg|e_c1|
+    stay within 3× the fault-free run (measured 1.15× at 300 s); with vehicle 3 lost for good at
+    40 s, the other seven's mean ‖e_s‖ 60-80 s after it is within 1.5× the fault-free team's over the
+    same seconds (measured 0.99× at 300 s)."""
+    runs = {}
+    for name, faults in (("free", None), ("lossy", ["loss=0.2", "latency_ms=200"]),
+                         ("dropout", ["dropout=3@40"])):
+        m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(duration_s=120.0, faults=faults)
+        runs[name] = (fly(m, tmp_path / name).summary, tmp_path / name)
+    free, lossy, drop = (runs[k][0] for k in ("free", "lossy", "dropout"))
+    assert free["status"] == lossy["status"] == "complete" and lossy["dropped"] == []
+    for key in ("avg_es", "avg_ec1"):
+        assert lossy["metrics"][key] <= 3.0 * free["metrics"][key], key
+    assert [d[0] for d in drop["dropped"]] == [3]
+    t_f, es_f = _team_es(runs["free"][1])
+    t_d, es_d = _team_es(runs["dropout"][1])
+    late_f = es_f[(t_f >= 100.0) & (t_f <= 120.0)].mean()
+    late_d = es_d[(t_d >= 100.0) & (t_d <= 120.0)].mean()
+    assert late_d <= 1.5 * late_f, (late_d, late_f)

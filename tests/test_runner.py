@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import AirframeParams, LateralParams
 from missions.client import VEHICLE_PARAMS, Stage
+from missions.config.faults import TurbulenceLevel
 from missions.config.flight import FlightConfigError, TurbulenceKind, load_flight, resolve_mission
 from missions.config.kinds import FieldKind
 from missions.link import InProcessLink
@@ -403,16 +404,17 @@ def test_in_a_5_m_s_breeze_the_surface_error_stays_within_twice_the_calm_one(tmp
 @pytest.mark.slow
 def test_in_5_m_s_of_wind_with_light_turbulence_dngvf_beats_gvf_on_all_three_averages(tmp_path: Path) -> None:
     """Issue 14's comparison in one cell of bench/bench_wind.py: the 8-VTOL mission in a 5 m/s wind
-    from the north with light turbulence (W20 = 15 kt, index 1 at our origin, docs/sim.md), 100 s of
-    formation. Both fields fly to the end with every vehicle, and DNGVF is below GVF on avg‖e_s‖,
-    avg|e_c1| and avg|e_c2| (measured 5.5 against 21.7 m, 2.6 against 19.9, 0 against 0.26: a
-    factor of 4 or more, far outside what the turbulence seed moves)."""
+    from the north with light turbulence (W20 = 15 kt at the faults' index for it, docs/missions.md),
+    100 s of formation. Both fields fly to the end with every vehicle, and DNGVF is below GVF on
+    avg‖e_s‖, avg|e_c1| and avg|e_c2| (the bench's 200-s cell: 19.4 against 31.8 m, 10.1 against
+    21.7, 0 against 0.32; DNGVF's avg|e_c2| is 0 by construction, GVF's is not)."""
     runs = {}
     for field in (FieldKind.GVF, FieldKind.DNGVF):
         m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(
             duration_s=100.0, wind_ned_m_s=(-5.0, 0.0, 0.0), field=field)
-        m = dataclasses.replace(m, turbulence=TurbulenceKind.MILSPEC, turbulence_wind_m_s=15 * 0.514444,
-                                turbulence_severity=1)
+        m = dataclasses.replace(m, turbulence=TurbulenceKind.MILSPEC,
+                                turbulence_wind_m_s=TurbulenceLevel.LIGHT.w20_m_s,
+                                turbulence_severity=TurbulenceLevel.LIGHT.severity)
         runs[field] = fly(m, tmp_path / field.value).summary
     for s in runs.values():
         assert s["status"] == "complete" and s["dropped"] == []
