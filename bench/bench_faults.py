@@ -15,7 +15,6 @@ Not a test: it only prints.
 from __future__ import annotations
 
 import argparse
-import csv
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -25,6 +24,7 @@ import numpy as np
 
 from missions.config.flight import load_flight, resolve_mission
 from missions.config.kinds import FieldKind
+from missions.logs.csv import team_surface_error
 from missions.runner import Runner, make_link
 
 CASES: tuple[tuple[str, tuple[str, ...], tuple[float, float, float]], ...] = (
@@ -51,15 +51,8 @@ def fly(args: tuple[str, str, tuple[str, ...], tuple[float, float, float], float
     m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(
         duration_s=duration, field=FieldKind(field), wind_ned_m_s=wind, faults=list(faults) or None)
     s = Runner(m, make_link(m), out).run().summary
-    # the team's mean ‖e_s‖ per guidance tick, from log.csv, without the vehicles dropped by then
-    es: dict[float, list[float]] = {}
-    with (out / "log.csv").open(newline="") as fh:
-        for r in csv.DictReader(fh):
-            if r["t_formation_s"] and r["es_m"]:
-                es.setdefault(float(r["t_formation_s"]), []).append(float(r["es_m"]))
-    t = np.array(sorted(es))
-    mean = np.array([np.mean(es[k]) for k in t])
-    return {"name": name, "field": field, "summary": s, "t": t, "es": mean}
+    t, es = team_surface_error(out / "log.csv")  # the team in each tick, dropped vehicles not
+    return {"name": name, "field": field, "summary": s, "t": np.asarray(t), "es": np.asarray(es)}
 
 
 def tail_mean(run: dict[str, Any], lo: float, hi: float) -> float:

@@ -40,6 +40,7 @@ from missions.link.faults import (
     fault_rng,
 )
 from missions.logs import SUMMARY_KEYS, RunStatus
+from missions.logs.csv import team_surface_error
 from missions.runner import RunnerError, fly, make_link
 from sim.errors import WorldConfigError
 from sim.world import Placement, World, WorldConfig
@@ -599,15 +600,8 @@ def test_a_command_over_a_slow_link_is_answered_by_the_back_off(latency_ms: floa
 
 
 def _team_es(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Formation time and the team's mean ‖e_s‖ at each guidance tick, from log.csv (the vehicles in
-    the team at that tick)."""
-    es: dict[float, list[float]] = {}
-    with (run_dir / "log.csv").open(newline="") as fh:
-        for r in csv.DictReader(fh):
-            if r["t_formation_s"] and r["es_m"]:
-                es.setdefault(float(r["t_formation_s"]), []).append(float(r["es_m"]))
-    t = np.array(sorted(es))
-    return t, np.array([np.mean(es[k]) for k in t])
+    t, es = team_surface_error(run_dir / "log.csv")
+    return np.asarray(t), np.asarray(es)
 
 
 @pytest.mark.slow

@@ -31,6 +31,7 @@ from missions.logs import (
     package_versions,
     prepare_run_dir,
 )
+from missions.logs.csv import team_surface_error
 from missions.logs.summary import MetricsAccumulator
 from missions.runner import Runner, make_link
 
@@ -264,3 +265,14 @@ def test_min_separation_over_the_flight_and_after_the_settle_time() -> None:
     m = acc.result((50.0, 100.0)).to_dict((50.0, 100.0))
     assert (m["min_separation_m"], m["min_separation_pair"], m["min_separation_time_s"]) == (2.0, [0, 1], 1.0)
     assert m["min_separation_formation_m"] == 6.0
+
+
+def test_team_surface_error_is_the_mean_over_the_team_of_each_tick(tmp_path: Path) -> None:
+    p = tmp_path / "log.csv"
+    rows = [("", 0, ""), ("0.0", 0, "2.0"), ("0.0", 1, "4.0"), ("0.2", 0, "1.0"), ("0.2", 1, ""),
+            ("0.4", 0, "6.0")]  # a sample before formation, a vehicle without a tick at 0.2
+    with p.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t_formation_s", "vehicle", "es_m"])
+        w.writerows(rows)
+    assert team_surface_error(p) == ([0.0, 0.2, 0.4], [3.0, 1.0, 6.0])

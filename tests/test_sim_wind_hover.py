@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from autopilot.modes import Mode, VtolState
+from sim.vehicle import Vehicle
 from sim.world import GeodeticOrigin, Turbulence, World, WorldConfig
 
 KT = 0.514444  # [m/s]
@@ -35,14 +36,20 @@ def _into_wind_error_deg(yaw: float, to_deg: float) -> float:
     return abs(math.degrees(math.remainder(yaw - math.radians(to_deg + 180.0), 2 * math.pi)))
 
 
-def _hover(to_deg: float, turbulence: Turbulence | None, hold_s: float = 60.0):
-    """Take off to 80 m, then hover ``hold_s``: (position errors (N, 3) m, |roll|, |pitch| (deg), yaws)."""
+def _taken_off(to_deg: float, turbulence: Turbulence | None) -> tuple[World, Vehicle]:
+    """A world with the wind blowing to ``to_deg`` and its vehicle armed and taken off to 80 m."""
     w = _world(to_deg, turbulence)
     v = w.vehicle(0)
     assert w.arm(0).accepted and w.takeoff(0, 80.0).accepted
     while v.mode is not Mode.HOLD:
         w.run_for(0.1)
         assert w.time_s < 60.0, "take-off did not reach 80 m within 60 s"
+    return w, v
+
+
+def _hover(to_deg: float, turbulence: Turbulence | None, hold_s: float = 60.0):
+    """Take off to 80 m, then hover ``hold_s``: (position errors (N, 3) m, |roll|, |pitch| (deg), yaws)."""
+    w, v = _taken_off(to_deg, turbulence)
     w.run_for(5.0)  # the hold point settles: the take-off hands over within 0.5 m of 80 m
     ref = np.array(v.navigator.hold_position)
     err, att, yaws = [], [], []
@@ -87,12 +94,7 @@ def test_holds_attitude_and_horizontal_position_in_moderate_turbulence(to_deg: f
 
 def _cycle(to_deg: float, turbulence: Turbulence | None) -> None:
     """Take off, hover, transition to FW, loiter, LAND (back transition, descent), disarm."""
-    w = _world(to_deg, turbulence)
-    v = w.vehicle(0)
-    assert w.arm(0).accepted and w.takeoff(0, 80.0).accepted
-    while v.mode is not Mode.HOLD:
-        w.run_for(0.1)
-        assert w.time_s < 60.0, "take-off did not reach 80 m within 60 s"
+    w, v = _taken_off(to_deg, turbulence)
     w.run_for(10.0)
     yaw0 = v.state().euler_rad[2]
     assert w.transition(0, True).accepted

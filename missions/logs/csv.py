@@ -12,7 +12,7 @@ from missions.link.base import Telemetry
 from missions.logs.files import WholeWrites
 from missions.logs.samples import Setpoint, TickSample
 
-__all__ = ["CSV_COLUMNS", "CsvLog"]
+__all__ = ["CSV_COLUMNS", "CsvLog", "team_surface_error"]
 
 CSV_COLUMNS: tuple[str, ...] = (
     "time_s", "t_formation_s", "vehicle", "stage", "mode", "vtol_state", "armed",
@@ -25,6 +25,18 @@ CSV_COLUMNS: tuple[str, ...] = (
     "es_x_m", "es_y_m", "es_z_m", "es_m", "ec1", "ec2",
 )
 _TICK_FIELDS = len(CSV_COLUMNS) - CSV_COLUMNS.index("vx_cmd_m_s")  # empty in a row without a tick
+
+
+def team_surface_error(path: Path) -> tuple[list[float], list[float]]:
+    """From a run's ``log.csv``: the formation time of each guidance tick and the team's mean ‖e_s‖
+    there (over the vehicles in the team at that tick), in time order."""
+    es: dict[float, list[float]] = {}
+    with Path(path).open(newline="") as fh:
+        for r in csv.DictReader(fh):
+            if r["t_formation_s"] and r["es_m"]:
+                es.setdefault(float(r["t_formation_s"]), []).append(float(r["es_m"]))
+    times = sorted(es)
+    return times, [math.fsum(es[t]) / len(es[t]) for t in times]
 
 
 def _f(x: float | None, fmt: str = ".4f") -> str:
