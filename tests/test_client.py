@@ -169,6 +169,32 @@ def test_a_vehicle_heard_again_after_an_outage_rejoins_the_formation() -> None:
     assert max(float(np.linalg.norm(tk.e_s, axis=1).max()) for tk in tail) < 5.0
 
 
+def test_losing_the_vehicle_that_links_the_others_warns_of_the_spanning_tree() -> None:
+    # a chain 0 → 1 → 2 (1 hears 0, 2 hears 1): without vehicle 1 no one reaches 2 (Lemma 1)
+    spec = GuidanceSpec(surface=g.Plane(origin=(0, 0, 40.0), u=(1, 0, 0), w=(0, 1, 0)),
+                        graph=g.Graph(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])),
+                        formation=g.Formation.from_offsets(np.array([0.0, 30.0, 60.0]), np.zeros(3)))
+    p = MissionPlan(spec, tau0=((0.0, 0.0), (10.0, 0.0), (20.0, 0.0)), altitude_m=40.0, duration_s=12.0)
+    link = InProcessLink(World(WorldConfig(n_vehicles=3, spacing_m=20.0)))
+    c = MissionClient(link, p)
+    for step in (c.connect, c.arm, c.takeoff, c.transition, c.start_offboard):
+        step()
+    cut_at = link.time_s + 3.0
+    orig = link.advance
+
+    def advance(dt: float) -> None:
+        orig(dt)
+        if link.time_s >= cut_at:
+            link.cut(1)
+
+    link.advance = advance  # type: ignore[method-assign]
+    c.guide()
+    res = c.result(True)
+    assert res.members == (0, 2)
+    warned = [e for e in res.events if "has no spanning tree" in e]
+    assert len(warned) == 1 and "[0, 2]" in warned[0]
+
+
 @pytest.mark.slow
 def test_two_vehicles_over_mavlink_ground_to_formation() -> None:
     base = free_port_block(4)
