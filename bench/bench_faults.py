@@ -3,7 +3,7 @@
     PYTHONPATH=. python bench/bench_faults.py [--duration S] [--fields dngvf,gvf] [--jobs N] [--out DIR]
 
 One row per case: fault-free; packet loss 10/20/40 %; latency 100/200/500 ms; 20 % loss with
-200 ms latency; vehicle 3 dropped at 200 s of formation; 5 and 8 m/s of wind (blowing east) with
+200 ms latency; vehicle 3 dropped at 200 s of formation; 0, 5 and 8 m/s of wind (blowing east) with
 moderate turbulence; and every fault at once. Each flies ``--duration`` s of formation (300: the
 dropout leaves 100 s). Prints avg‖e_s‖, avg|e_c1|, avg|e_c2| (window 50 s to the end), the least
 separation (whole flight), whether every vehicle stayed in the team to the end, the errors over
@@ -37,6 +37,7 @@ CASES: tuple[tuple[str, tuple[str, ...], tuple[float, float, float]], ...] = (
     ("latency 500 ms", ("latency_ms=500",), (0.0, 0.0, 0.0)),
     ("20 % + 200 ms", ("loss=0.2", "latency_ms=200"), (0.0, 0.0, 0.0)),
     ("dropout 3 @ 200 s", ("dropout=3@200",), (0.0, 0.0, 0.0)),
+    ("0 m/s + moderate", ("turbulence=moderate",), (0.0, 0.0, 0.0)),
     ("5 m/s + moderate", ("turbulence=moderate",), (0.0, 5.0, 0.0)),
     ("8 m/s + moderate", ("turbulence=moderate",), (0.0, 8.0, 0.0)),
     ("everything", ("loss=0.2", "loss_burst=2", "latency_ms=200", "jitter_ms=50", "duplicate=0.05",
