@@ -561,7 +561,7 @@ def test_dngvf_run_with_a_fault_says_so(tmp_path: Path, capsys: pytest.CaptureFi
 def test_a_mission_over_mavlink_through_the_shim_completes(tmp_path: Path) -> None:
     """``dngvf run --endpoint`` to ``dngvf sim`` (2 vehicles at 4x) through 10 % loss and 50 ms of
     latency (plus 20 ms of jitter) each way: the mission completes, the counts show the loss, and every
-    vehicle flew the formation phase in OFFBOARD."""
+    vehicle flew the formation phase in OFFBOARD (as its heartbeats tell, which lag)."""
     from mavlink_helpers import dngvf_sim, free_port_block
 
     base, speed = free_port_block(4), 4.0
@@ -578,7 +578,13 @@ def test_a_mission_over_mavlink_through_the_shim_completes(tmp_path: Path) -> No
             assert c["sent"] > 200 and abs(c["lost"] / c["sent"] - 0.1) < 4 * math.sqrt(0.09 / c["sent"])
     with (out / "log.csv").open(newline="") as fh:
         form = [r for r in csv.DictReader(fh) if r["t_formation_s"]]
-    assert form and all(r["mode"] == "OFFBOARD" for r in form)
+    # the mode in a row is the last HEARTBEAT heard (1 Hz, here 10 % lost and delayed): OFFBOARD
+    # shows within 3 s of the formation's start, and once shown it stays to the end
+    for v in ("0", "1"):
+        rows = [r for r in form if r["vehicle"] == v]
+        first = next(k for k, r in enumerate(rows) if r["mode"] == "OFFBOARD")
+        assert float(rows[first]["t_formation_s"]) <= 3.0
+        assert all(r["mode"] == "OFFBOARD" for r in rows[first:])
 
 
 @pytest.mark.parametrize(("latency_ms", "answered"), [(200.0, True), (500.0, True), (900.0, True),
