@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -106,22 +107,32 @@ def test_in_process_ground_to_formation() -> None:
     assert all(link.telemetry(i).mode is Mode.HOLD for i in range(2))
 
 
-def test_stale_vehicle_drops_out_others_go_on() -> None:
-    link = InProcessLink(World(WorldConfig(n_vehicles=2)))
-    c = MissionClient(link, plan(30.0))
+def _guide_through_an_outage(link: InProcessLink, p: MissionPlan, vehicle: int, start_s: float,
+                             end_s: float = math.inf,
+                             watch: Callable[[bool], None] | None = None) -> tuple[MissionResult, float]:
+    """Fly ``p`` to guidance, then guide with ``vehicle``'s link cut from ``start_s`` to ``end_s`` s after
+    guidance begins (``watch(down)`` after every advance). Returns the result and that start time."""
+    c = MissionClient(link, p)
     for step in (c.connect, c.arm, c.takeoff, c.transition, c.start_offboard):
         step()
-    cut_at = link.time_s + 5.0
+    t0 = link.time_s
     orig = link.advance
 
     def advance(dt: float) -> None:
         orig(dt)
-        if link.time_s >= cut_at:
-            link.cut(1)
+        down = t0 + start_s <= link.time_s < t0 + end_s
+        link.cut(vehicle, down)
+        if watch is not None:
+            watch(down)
 
     link.advance = advance  # type: ignore[method-assign]
     c.guide()
-    res = c.result(True)
+    return c.result(True), t0
+
+
+def test_stale_vehicle_drops_out_others_go_on() -> None:
+    link = InProcessLink(World(WorldConfig(n_vehicles=2)))
+    res, _ = _guide_through_an_outage(link, plan(30.0), 1, 5.0)
     assert res.members == (0,) and res.dropped[0][0] == 1
     assert res.ticks[-1].members == (0,)
     assert link.world.vehicle(1).mode is Mode.RTL  # its own failsafe took over
@@ -133,23 +144,13 @@ def test_a_vehicle_heard_again_after_an_outage_rejoins_the_formation() -> None:
     # (COM_OF_LOSS_T, then RTL: a fixed-wing loiters) takes it; heard again, it is brought back, its
     # τ re-projected near it, hearing vehicle 0 while vehicle 0 does not hear it until it is in step
     link = InProcessLink(World(WorldConfig(n_vehicles=2)))
-    c = MissionClient(link, plan(120.0))
-    for step in (c.connect, c.arm, c.takeoff, c.transition, c.start_offboard):
-        step()
-    t0 = link.time_s
-    orig = link.advance
     modes_in_outage: set[Mode] = set()
 
-    def advance(dt: float) -> None:
-        orig(dt)
-        down = t0 + 5.0 <= link.time_s < t0 + 13.0
-        link.cut(1, down)
+    def watch(down: bool) -> None:
         if down:
             modes_in_outage.add(link.world.vehicle(1).mode)
 
-    link.advance = advance  # type: ignore[method-assign]
-    c.guide()
-    res = c.result(True)
+    res, t0 = _guide_through_an_outage(link, plan(120.0), 1, 5.0, 13.0, watch)
     log = "\n".join(res.events)
     assert "vehicle 1 dropped: telemetry stale" in log
     assert Mode.RTL in modes_in_outage  # the vehicle's own failsafe, while the client could not see it
@@ -176,20 +177,7 @@ def test_losing_the_vehicle_that_links_the_others_warns_of_the_spanning_tree() -
                         formation=g.Formation.from_offsets(np.array([0.0, 30.0, 60.0]), np.zeros(3)))
     p = MissionPlan(spec, tau0=((0.0, 0.0), (10.0, 0.0), (20.0, 0.0)), altitude_m=40.0, duration_s=12.0)
     link = InProcessLink(World(WorldConfig(n_vehicles=3, spacing_m=20.0)))
-    c = MissionClient(link, p)
-    for step in (c.connect, c.arm, c.takeoff, c.transition, c.start_offboard):
-        step()
-    cut_at = link.time_s + 3.0
-    orig = link.advance
-
-    def advance(dt: float) -> None:
-        orig(dt)
-        if link.time_s >= cut_at:
-            link.cut(1)
-
-    link.advance = advance  # type: ignore[method-assign]
-    c.guide()
-    res = c.result(True)
+    res, _ = _guide_through_an_outage(link, p, 1, 3.0)
     assert res.members == (0, 2)
     warned = [e for e in res.events if "has no spanning tree" in e]
     assert len(warned) == 1 and "[0, 2]" in warned[0]
