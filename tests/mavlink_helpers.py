@@ -13,7 +13,9 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.wire import MavlinkPeer
+from sim.endpoint import EndpointConfig, VehicleEndpoint
 from sim.ports import free_port_block
+from sim.world import World
 
 __all__ = ["Gcs", "GcsListener", "dngvf_sim", "free_port_block", "statustexts"]
 
@@ -57,6 +59,20 @@ class Gcs:
 
     def close(self) -> None:
         self.sock.close()
+
+
+class EndpointRig:
+    """Vehicle 0 of ``world`` served by one :class:`VehicleEndpoint` and a pymavlink ground station, on
+    free loopback ports; the test steps the world and the endpoint itself. ``key``: the endpoint's
+    signing key, ``gcs_key`` the ground station's."""
+
+    def __init__(self, world: World, key: bytes | None = None, gcs_key: bytes | None = None) -> None:
+        self.world = world
+        base = free_port_block(2)
+        self.gcs = Gcs(base, gcs_key)
+        self.ep = VehicleEndpoint(world, 0, EndpointConfig(local_port=base + 1, remote_port=base,
+                                                            signing_key=key))
+        self.addr = ("127.0.0.1", base + 1)
 
 
 class GcsListener(Gcs):

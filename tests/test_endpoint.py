@@ -11,7 +11,7 @@ import struct
 from collections.abc import Callable
 
 import pytest
-from mavlink_helpers import Gcs, free_port_block
+from mavlink_helpers import EndpointRig, Gcs, free_port_block
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.modes import Px4Mode
@@ -23,15 +23,11 @@ from sim.world import Placement, World, WorldConfig
 NAN = math.nan
 
 
-class Rig:
+class Rig(EndpointRig):
     def __init__(self, placements: tuple[Placement, ...] = (), key: bytes | None = None,
                  gcs_key: bytes | None = None) -> None:
-        self.world = World(WorldConfig(placements=placements) if placements else WorldConfig())
-        base = free_port_block(2)
-        self.gcs = Gcs(base, gcs_key)
-        self.ep = VehicleEndpoint(self.world, 0, EndpointConfig(local_port=base + 1, remote_port=base,
-                                                                 signing_key=key))
-        self.addr = ("127.0.0.1", base + 1)
+        super().__init__(World(WorldConfig(placements=placements) if placements else WorldConfig()), key,
+                         gcs_key)
         self.run(0.05)
 
     def run(self, seconds: float) -> None:

@@ -10,13 +10,12 @@ from collections.abc import Callable, Iterator
 from dataclasses import replace
 
 import pytest
-from mavlink_helpers import Gcs, free_port_block
+from mavlink_helpers import EndpointRig
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import AirframeParams, FwAirspeedParams, LateralParams
 from autopilot.wire import param_value
 from missions.client import VEHICLE_PARAMS
-from sim.endpoint import EndpointConfig, VehicleEndpoint
 from sim.vehicle import VehicleParams
 from sim.world import World, WorldConfig
 
@@ -52,15 +51,8 @@ def f32(x: float) -> float:
     return float(struct.unpack("<f", struct.pack("<f", x))[0])
 
 
-class ParamRig:
+class ParamRig(EndpointRig):
     """One vehicle's endpoint and a ground station on free loopback ports, stepped by the test."""
-
-    def __init__(self, world: World) -> None:
-        self.world = world
-        base = free_port_block(2)
-        self.gcs = Gcs(base)
-        self.ep = VehicleEndpoint(world, 0, EndpointConfig(local_port=base + 1, remote_port=base))
-        self.addr = ("127.0.0.1", base + 1)
 
     def ask(self, *msgs: mavlink.MAVLink_message) -> list[mavlink.MAVLink_message]:
         """Send ``msgs``, serve a few physics steps, return the PARAM_VALUEs that came back."""

@@ -13,7 +13,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from mavlink_helpers import Gcs, free_port_block
+from mavlink_helpers import EndpointRig, free_port_block
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -25,7 +25,7 @@ from missions.link.mavlink import CLIENT_STREAM_RATES, WIND_STALE_S, MavlinkLink
 from missions.logs import CSV_COLUMNS
 from missions.runner import Runner, make_world
 from sim.aircraft import Aircraft, AircraftState
-from sim.endpoint import EndpointConfig, StreamRates, VehicleEndpoint
+from sim.endpoint import StreamRates
 from sim.vehicle.estimator import WIND_TIMEOUT_S, VehicleWindEstimator
 from sim.world import Placement, World, WorldConfig
 
@@ -147,15 +147,11 @@ def test_a_vehicle_on_the_ground_in_a_breeze_has_no_estimate() -> None:
 
 
 # ------------------------------------------------------------------------------ WIND_COV on the wire
-class _Rig:
+class _Rig(EndpointRig):
     """A world, one VehicleEndpoint and a pymavlink ground station on free ports; the test steps it."""
 
     def __init__(self, world: World) -> None:
-        self.world = world
-        base = free_port_block(2)
-        self.gcs = Gcs(base)
-        self.ep = VehicleEndpoint(world, 0, EndpointConfig(local_port=base + 1, remote_port=base))
-        self.addr = ("127.0.0.1", base + 1)
+        super().__init__(world)
         # what the estimator held when each tick sent: time_usec → (wind, variance, altitude AMSL)
         self.held: dict[int, tuple[Vec3 | None, float | None, float]] = {}
 
