@@ -96,8 +96,8 @@ class VerticalSeparation:
         p = self.params
         close = self._close_pairs(x, v)
         # a vehicle with no close pair leaves its layer; one that is gone from the rows too
-        has_close = {a for pair in close for a in pair}
-        self.layers = {k: z for k, z in self.layers.items() if k in ids and ids.index(k) in has_close}
+        has_close = {ids[a] for pair in close for a in pair}
+        self.layers = {k: z for k, z in self.layers.items() if k in has_close}
         # conflicts: close pairs too near in height, or touching a layered vehicle
         parent = list(range(n))
 
