@@ -16,6 +16,7 @@ from missions.config.toml import ConfigError
 from missions.errors import CommandLineError
 from missions.logs import RunDirExistsError
 from missions.runner import RunnerError
+from missions.sweep.results import StudyDirError
 from sim.errors import SimError
 
 # modules that expose ``register(subparsers)``; each adds one subcommand whose handler is
@@ -29,13 +30,14 @@ COMMAND_MODULES = [
     "missions.cli.run",
     "missions.cli.compare",
     "missions.cli.paper",
+    "missions.cli.sweep",
 ]
 
 
 # The project's own input errors: a bad mission file or option, a run directory that exists, a result
 # directory that is not one; each message names the input. They end with one line and exit status 1.
 USER_ERRORS: tuple[type[Exception], ...] = (
-    CommandLineError, ConfigError, RunnerError, RunDirExistsError, CompareError,
+    CommandLineError, ConfigError, RunnerError, RunDirExistsError, CompareError, StudyDirError,
     GuidanceError, AutopilotError, SimError,
 )
 # OSErrors about a path or address the user gave (the message names it); any other OSError is not
