@@ -5,6 +5,10 @@ are drawn by :func:`missions.plots.flight.write_plots`.
 A mission with obstacles has a table column of ``metrics.min_obstacle_distance_m``. Existing outputs
 are never overwritten: :func:`check_outputs` refuses a JSON path or a figure that exists, before
 anything is written.
+
+A study directory (``dngvf sweep``, holding ``study.json``) is compared on its own: :func:`compare_study`
+gives per metric mean ± std (min, max) grouped by field and by each axis (:mod:`missions.sweep.stats`),
+and box plots (:mod:`missions.sweep.plots`).
 """
 
 from __future__ import annotations
@@ -20,9 +24,12 @@ from typing import Any
 import numpy as np
 
 from missions.config.flight import FlightMission, parse_flight
+from missions.sweep.results import StudyRecord, is_study_dir, load_study_dir
+from missions.sweep.stats import format_study, study_json
 
 __all__ = ["PLOT_NAMES", "CompareError", "OutputExistsError", "RunRecord", "check_outputs",
-           "format_table", "load_run", "table_rows", "write_json"]
+           "check_study_outputs", "format_table", "is_study_dir", "load_run", "load_study", "table_rows",
+           "write_json", "write_study_json"]
 
 PLOT_NAMES = ("trajectories_top.png", "trajectories_3d.png", "errors_es.png", "errors_ec.png")
 
@@ -48,6 +55,42 @@ def check_outputs(plots: Path | str | None = None, json_path: Path | str | None 
         if there:
             raise OutputExistsError(f"{d}: already holds {', '.join(there)}; figures are never "
                                     f"overwritten — choose another --plots or remove them")
+
+
+def load_study(path: Path | str) -> StudyRecord:
+    """A study directory of ``dngvf sweep`` read back (its manifest and finished cells)."""
+    try:
+        return load_study_dir(path)
+    except ValueError as exc:  # one error class for compare's inputs
+        raise CompareError(str(exc)) from exc
+
+
+def check_study_outputs(rec: StudyRecord, plots: Path | str | None = None,
+                        json_path: Path | str | None = None) -> None:
+    """Refuse a study's outputs that exist (its box plots, the JSON path), before anything is written."""
+    check_outputs(None, json_path)
+    if plots is not None:
+        from missions.sweep.plots import plot_names
+
+        d = Path(plots)
+        if d.exists() and not d.is_dir():
+            raise OutputExistsError(f"{d}: exists and is not a directory; choose another --plots")
+        there = [n for n in plot_names(rec) if (d / n).exists()]
+        if there:
+            raise OutputExistsError(f"{d}: already holds {', '.join(there)}; figures are never "
+                                    f"overwritten — choose another --plots or remove them")
+
+
+def format_study_table(rec: StudyRecord) -> str:
+    return format_study(rec)
+
+
+def write_study_json(path: Path | str, rec: StudyRecord) -> Path:
+    p = Path(path)
+    check_outputs(json_path=p)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(json.dumps(study_json(rec), indent=2) + "\n", encoding="utf-8")
+    return p
 
 
 @dataclass(frozen=True)
