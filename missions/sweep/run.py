@@ -35,7 +35,8 @@ TABLE_EVERY_S = 2.0
 
 @dataclass(frozen=True)
 class StudyReport:
-    """What a run of a study did: cells in the study, skipped (finished before), run now, failed now."""
+    """What a run of a study did: cells in the study, skipped (finished before), run now, and failed
+    (the study's cells whose recorded result is a failure, whenever they ran)."""
 
     out: Path
     total: int
@@ -126,7 +127,7 @@ def run_study(study: Study, out: Path | str, *, address: str | None = None, work
     ran = failed = 0
     if not todo:
         d.write_tables()
-        return StudyReport(d.path, len(study.cells), skipped, 0, 0)
+        return StudyReport(d.path, len(study.cells), skipped, 0, _failed(study, d))
     interrupted = False
     with ray_runtime(address, workers) as cpus, sigterm_interrupts():
         import ray
@@ -165,9 +166,12 @@ def run_study(study: Study, out: Path | str, *, address: str | None = None, work
                     last_table = time.monotonic()
         except KeyboardInterrupt:
             interrupted = True
-            for ref in pending:  # the cells still out are dropped: their workers are stopped
+            # the cells still out are dropped: the queued ones never start, the running ones get a
+            # KeyboardInterrupt (a flight closes its logs). Not force=True: killing the worker of a task
+            # that completes meanwhile trips a check in Ray 2.61's task manager and aborts this process.
+            for ref in pending:
                 try:
-                    ray.cancel(ref, force=True)
+                    ray.cancel(ref)
                 except Exception:  # a task that finished meanwhile; cancelling it is moot
                     pass
             raise
@@ -178,4 +182,9 @@ def run_study(study: Study, out: Path | str, *, address: str | None = None, work
             if interrupted and not quiet:
                 print(f"{study.name}: interrupted; {skipped + ran} of {len(study.cells)} cells finished in "
                       f"{d.path} (a re-run finishes the rest)", file=sys.stderr)
-    return StudyReport(d.path, len(study.cells), skipped, ran, failed)
+    return StudyReport(d.path, len(study.cells), skipped, ran, _failed(study, d))
+
+
+def _failed(study: Study, d: StudyDir) -> int:
+    failed = CellStatus.FAILED.value
+    return sum(1 for c in study.cells if (d.results.get(c.id) or {}).get("status") == failed)
