@@ -7,10 +7,22 @@ TCAS does, conflicts are resolved vertically. Every step:
   velocity, its closest approach within ``horizon_s`` comes nearer than ``near_m``;
 * a close pair is **in conflict** when its vertical gap is below ``vertical_gap_m`` — or when one of
   the two already holds a layer (below);
-* vehicles linked by conflicts form a cluster; the cluster's vehicles without a layer get one:
-  heights ``vertical_gap_m`` apart, ranked by their current height (ties: by number), centred on the
-  cluster's mean height at that moment, or, when the cluster already has layers, stacked above its
-  highest (below its lowest when that is nearer and above ``floor_z_m``);
+* vehicles linked by conflicts form a cluster; the cluster's vehicles without a layer get one, in
+  order of their current height (ties: by number): the level nearest the height the field puts the
+  vehicle at (``home_z``) on a lattice ``vertical_gap_m`` apart, the first one free of its close
+  partners' layers and on the side of each of them the vehicle is now (so that no two climb or
+  sink through each other's height; when no level is, the nearest free one), searched upwards
+  first, never below ``floor_z_m``. The lattice runs through the cluster's first layer, or else
+  through the mean of its home heights: it is fixed to the surface, not to where the vehicles are,
+  so a pair caught again while on its way back from its layers is layered about the surface again,
+  not stacked above its raised heights (the ratchet that lifted a formation in turbulence by 60 m,
+  ``docs/missions.md``). Without ``home_z`` the current heights stand in for it;
+* with ``home_z``, a cluster's layers move with the surface: each step by the mean change of its
+  vehicles' home heights, all by the same amount so that their gaps stay whole (a layer is a height
+  above or below the surface the cluster flies along, which climbs and descends; a fixed height
+  would take a layered vehicle off a sloping strip by tens of metres within a few seconds); with
+  ``dt`` that climb (at most 80 % of the limits) is fed forward and the layers are reached on top
+  of it;
 * a vehicle with a layer flies to it (climb at most ``climb_m_s``, sink at most ``sink_m_s``, with a
   proportional gain of ``1/tau_s`` near it) and holds it; the field's horizontal velocity is flown;
 * a vehicle with no close pair left loses its layer: the field has it again.
@@ -77,12 +89,16 @@ class VerticalSeparation:
 
     def reset(self) -> None:
         self.layers: dict[int, float] = {}
+        self._home: dict[int, float] = {}  # each vehicle's home height at the last step with home_z
 
     def step(self, positions: np.ndarray, velocities: np.ndarray, commands: np.ndarray,
-             ids: tuple[int, ...] | None = None) -> np.ndarray:
+             ids: tuple[int, ...] | None = None, home_z: np.ndarray | None = None,
+             dt: float | None = None) -> np.ndarray:
         """``positions``, ``velocities`` (measured) and ``commands`` (the field's velocities), (n, 3);
-        ``ids``: the vehicles' numbers (the rows' identities across steps; default 0..n-1). Returns
-        a copy of ``commands``."""
+        ``ids``: the vehicles' numbers (the rows' identities across steps; default 0..n-1);
+        ``home_z`` (n,): the height the field puts each vehicle at (its surface point's; default the
+        current heights); ``dt``: the time since the last step (s), with ``home_z``: the layers'
+        climb with the surface is then fed forward. Returns a copy of ``commands``."""
         x, v, c = (np.asarray(a, dtype=float) for a in (positions, velocities, commands))
         for name, arr in (("positions", x), ("velocities", v), ("commands", c)):
             if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] != x.shape[0]:
@@ -90,6 +106,17 @@ class VerticalSeparation:
             if not np.all(np.isfinite(arr)):
                 raise ParameterError(f"{name} must be finite")
         n = x.shape[0]
+        if home_z is None:
+            home = x[:, 2].copy()
+        else:
+            home = np.asarray(home_z, dtype=float)
+            if home.shape != (n,):
+                raise ShapeError(f"home_z must be ({n},) like the positions' rows, got {home.shape}")
+            if not np.all(np.isfinite(home)):
+                raise ParameterError("home_z must be finite")
+        if dt is not None and (isinstance(dt, bool) or not isinstance(dt, int | float)
+                               or not (math.isfinite(dt) and dt > 0)):
+            raise ParameterError(f"dt must be a finite number > 0 (s), got {dt!r}")
         ids = tuple(range(n)) if ids is None else tuple(int(i) for i in ids)
         if len(ids) != n or len(set(ids)) != n:
             raise ShapeError(f"ids must name the {n} rows once each, got {ids}")
@@ -122,14 +149,45 @@ class VerticalSeparation:
         for rows in clusters.values():
             if len(rows) < 2:
                 continue
-            self._assign(rows, partners, x, ids)
-            # the cluster's vehicles reach their layers together, so that every pair's gap grows
-            # from the start: one time for all, that of the slowest
+            rate = 0.0  # how fast the cluster's layers climb with the surface (m/s)
+            if home_z is not None:
+                moved = [home[a] - self._home[ids[a]] for a in rows if ids[a] in self._home]
+                if moved:
+                    shift = float(np.mean(moved))
+                    for a in rows:
+                        if ids[a] in self.layers:
+                            self.layers[ids[a]] += shift
+                    if dt is not None:
+                        rate = min(0.8 * p.climb_m_s, max(-0.8 * p.sink_m_s, shift / dt))
+            self._assign(rows, partners, x, home, ids)
             dz = {a: self.layers[ids[a]] - x[a, 2] for a in rows if ids[a] in self.layers}
-            t = max([p.tau_s] + [d / p.climb_m_s if d > 0 else -d / p.sink_m_s for d in dz.values()])
-            for a, d in dz.items():
-                out[a, 2] = max(-p.sink_m_s, min(p.climb_m_s, d / t))
+            for a, w in self._climbs(dz, rate).items():
+                out[a, 2] = w
+        if home_z is not None:
+            self._home = {ids[a]: float(home[a]) for a in range(n)}
         return out
+
+    def _climbs(self, dz: dict[int, float], rate: float) -> dict[int, float]:
+        """Vertical speeds (m/s) for a cluster's layered rows, each ``dz`` (m) below its layer
+        (negative: above), the layers climbing at ``rate`` (m/s). The gaps come first: each row's
+        part of ``dz`` about the cluster's mean, reached by all together (one time, the slowest's,
+        at least ``tau_s``, within what the limits leave beside ``rate``), so that every pair's
+        gap opens from the start even when the whole cluster is far from its layers (a team
+        joining a climbing surface from below); the mean part then with what the limits leave,
+        the same for all."""
+        p = self.params
+        if not dz:
+            return {}
+        up, down = p.climb_m_s - rate, p.sink_m_s + rate
+        mean = float(np.mean(list(dz.values())))
+        rel = {a: d - mean for a, d in dz.items()}
+        t = max([p.tau_s] + [r / up if r > 0 else -r / down for r in rel.values()])
+        v_rel = {a: r / t for a, r in rel.items()}
+        if mean >= 0:
+            common = min([mean / p.tau_s] + [up - w for w in v_rel.values()])
+        else:
+            common = max([mean / p.tau_s] + [-(down + w) for w in v_rel.values()])
+        return {a: max(-p.sink_m_s, min(p.climb_m_s, rate + w + common)) for a, w in v_rel.items()}
 
     def _close_pairs(self, x: np.ndarray, v: np.ndarray) -> list[tuple[int, int]]:
         p = self.params
@@ -146,14 +204,15 @@ class VerticalSeparation:
                 pairs.append((a, a + 1 + int(k)))
         return pairs
 
-    def _assign(self, rows: list[int], partners: dict[int, list[int]], x: np.ndarray,
+    def _assign(self, rows: list[int], partners: dict[int, list[int]], x: np.ndarray, home: np.ndarray,
                 ids: tuple[int, ...]) -> None:
         """Layers for the cluster's vehicles that need one: those without, and of each close pair whose
-        layers are nearer than the gap, the one with the higher number. Each gets, in order of height
-        (ties: number), the level nearest its height on the cluster's lattice (``vertical_gap_m``
-        apart, through the cluster's first layer or else its mean height) that is at least the gap
-        from every close partner's layer and not below ``floor_z_m`` (greedy colouring: a take-off
-        grid takes two or three levels, not one per vehicle)."""
+        layers are nearer than the gap, the one with the higher number. Each gets, in order of current
+        height (ties: number), the level nearest its home height on the cluster's lattice
+        (``vertical_gap_m`` apart, through the cluster's first layer or else its mean home height)
+        that is at least the gap from every close partner's layer and not below ``floor_z_m``,
+        searched upwards first (greedy colouring: a take-off grid takes two or three levels, not one
+        per vehicle)."""
         p = self.params
         gap = p.vertical_gap_m
         for a in rows:
@@ -168,17 +227,32 @@ class VerticalSeparation:
         if not need:
             return
         held = [self.layers[ids[a]] for a in rows if ids[a] in self.layers]
-        ref = held[0] if held else float(np.mean([x[a, 2] for a in rows]))
+        ref = held[0] if held else float(np.mean([home[a] for a in rows]))
         for a in need:
-            taken = [self.layers[ids[b]] for b in partners[a] if ids[b] in self.layers]
-            k0 = round((x[a, 2] - ref) / gap)
-            for step in range(0, 2 * len(rows) + 2):
-                # nearest first: k0, then alternately above and below it
-                for k in ((k0,) if step == 0 else (k0 + step, k0 - step)):
-                    z = ref + k * gap
-                    if z >= p.floor_z_m and all(abs(z - t) >= gap - 1e-9 for t in taken):
-                        self.layers[ids[a]] = z
-                        break
-                else:
+            # each layered partner's layer, and whether this vehicle is above that partner now
+            taken = [(self.layers[ids[b]], x[a, 2] - x[b, 2]) for b in partners[a] if ids[b] in self.layers]
+            k0 = round((home[a] - ref) / gap)
+            reach = 2 * len(rows) + 2 + max([abs(round((t - ref) / gap) - k0) for t, _ in taken] + [0])
+            for keep_order in (True, False):  # no crossing a partner's height if it can be helped
+                z = self._level(ref, k0, reach, taken, keep_order)
+                if z is not None:
+                    self.layers[ids[a]] = z
+                    break
+
+    def _level(self, ref: float, k0: int, reach: int, taken: list[tuple[float, float]],
+               keep_order: bool) -> float | None:
+        """The lattice level nearest ``ref + k0 gap`` (then alternately above and below it) at
+        least the gap from each ``(layer, height above that partner)`` of ``taken`` and, with
+        ``keep_order``, on the side of each partner's layer this vehicle is of the partner now (a
+        vehicle above a partner is layered above it: their paths to the layers do not cross);
+        None when there is none within ``reach`` levels or above the floor."""
+        gap = self.params.vertical_gap_m
+        for step in range(0, reach + 1):
+            for k in ((k0,) if step == 0 else (k0 + step, k0 - step)):
+                z = ref + k * gap
+                if z < self.params.floor_z_m:
                     continue
-                break
+                if all(abs(z - t) >= gap - 1e-9 and (not keep_order or above == 0 or (z > t) == (above > 0))
+                       for t, above in taken):
+                    return z
+        return None

@@ -761,7 +761,10 @@ class MissionClient:
                 self._muted.discard(i)
                 self._log(f"vehicle {i} back in step (|e_c| < {REJOIN_EC:g}): the others hear it again")
         if self._separation is not None and fld.d == 3:
-            v_cmd = self._separation.step(x, vel, v_cmd, members)
+            # layered about the heights the field flies them at (their surface points), not where
+            # they are: a pair caught again on its way down is not stacked higher
+            v_cmd = self._separation.step(x, vel, v_cmd, members, home_z=x[:, 2] - terms.e_s[:, 2],
+                                          dt=h if h > 0 else None)
             self._log_conflicts()
         winds: list[Vec3] = []
         for row, (i, t) in enumerate(zip(members, tels, strict=True)):
