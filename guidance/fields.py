@@ -43,6 +43,7 @@ from typing import Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy import sparse
 
 from ._validation import as_float_array, positive, positive_vector
 from .errors import (
@@ -191,6 +192,11 @@ class GuidingField:
     def terms(self, xi: object) -> FieldTerms:
         """All terms and diagnostics at ``xi`` (see :class:`FieldTerms`)."""
         return self._evaluate(xi, full=True)
+
+    def coordination_arrays(self) -> tuple[sparse.csr_array, np.ndarray]:
+        """The sparse Laplacian ``L`` (n, n) and ``b`` (n, m) with ``e_c = L τ - b`` (16), as
+        evaluated (read-only: the fast kinematic kernels replay the same sums)."""
+        return self._lap, self._b
 
     def coordination_error(self, tau: object) -> np.ndarray:
         """``e_c`` of eq. (16), shape (n, m), from virtual coordinates ``tau`` of shape (n, m)."""

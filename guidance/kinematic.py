@@ -44,6 +44,8 @@ from typing import TypeVar
 
 import numpy as np
 
+from . import _kernels
+from ._kernels import FastField
 from ._validation import as_float_array, count, positive
 from .errors import GuidanceTypeError, NonFiniteError, ParameterError, ShapeError
 from .fields import FieldTerms, GuidingField
@@ -143,6 +145,7 @@ class KinematicResult:
     wall_s: float
     diverged_at: float | None = None
     labels: tuple[str, ...] = ()
+    compiled: bool = False  # True when the compiled kernels ran it (False: the reference path)
 
     @property
     def mean_es(self) -> np.ndarray:
@@ -341,6 +344,7 @@ def run(
     integrator: TauIntegrator = TauIntegrator.EXPONENTIAL,
     substeps: int = 2,
     progress: Callable[[float], None] | None = None,
+    reference: bool = False,
 ) -> KinematicResult:
     """Integrate the team from ``xi0`` (n, d + m) for ``duration`` s at guidance period ``dt``.
 
@@ -349,6 +353,10 @@ def run(
     count at which ETD2RK's metrics are step-independent to < 5 %, see ``docs/kinematic.md``). ``progress`` is
     called with the completed fraction about a hundred times. Divergence (non-finite or
     ``|ξ| > 1e9``) ends the run early with ``diverged_at`` set; it is not an exception.
+
+    By default the run uses the compiled kernels of :mod:`guidance._kernels` (numba, the ``fast``
+    extra) where they cover the phases' surfaces and graph, else, and with ``reference=True``, the
+    numpy reference implementation; both give the same numbers to rounding (docs/kinematic.md).
     """
     scheme = Scheme.parse(scheme)
     integrator = TauIntegrator.parse(integrator)
@@ -363,6 +371,27 @@ def run(
     n, width = fld0.n, fld0.d + fld0.m
     xi = as_float_array("xi0", xi0, (n, width)).copy()
     starts = [round(p.start / h) for p in plist]
+    plans = None if reference else _fast_plans(plist, scheme, integrator)
+    if plans is not None:
+        return _run_fast(xi, plist, plans, starts, steps, h, scheme, integrator, substeps, progress)
+    return _run_reference(xi, plist, starts, steps, h, scheme, integrator, substeps, progress)
+
+
+def _run_reference(
+    xi: np.ndarray,
+    plist: list[Phase],
+    starts: list[int],
+    steps: int,
+    h: float,
+    scheme: Scheme,
+    integrator: TauIntegrator,
+    substeps: int,
+    progress: Callable[[float], None] | None,
+) -> KinematicResult:
+    """The reference runner (numpy, one field call per evaluation) on validated input:
+    ``xi`` (n, d + m), phases from step ``starts[i]``, ``steps`` guidance periods of ``h`` s."""
+    fld0 = plist[0].field
+    n, width = fld0.n, fld0.d + fld0.m
     consensus = {id(p.field): Consensus(p.field) for p in plist}
 
     times = np.arange(steps + 1) * h
@@ -413,6 +442,124 @@ def run(
         integrator=integrator, dt=h, substeps=int(substeps), evaluations=counter.evaluations,
         wall_s=time.perf_counter() - clock, diverged_at=diverged,
         labels=tuple(p.label for p in plist),
+    )
+
+
+def _fast_plans(plist: list[Phase], scheme: Scheme, integrator: TauIntegrator) -> list[FastField] | None:
+    """Kernel arrays per phase, or None when the fast path does not cover the run (numba missing,
+    a surface without a kernel, or a directed graph under an exponential integrator)."""
+    if not _kernels.available():
+        return None
+    plans = []
+    exponential = scheme is Scheme.HOLD_VELOCITY and integrator is not TauIntegrator.RK4
+    for p in plist:
+        pf = _kernels.plan(p.field)
+        if pf is None or (exponential and not pf.symmetric):
+            return None
+        plans.append(pf)
+    return plans
+
+
+def _raise_like_reference(fld: GuidingField, state: np.ndarray, code: int) -> None:
+    """Raise the exception the reference evaluation raises at ``state`` (kernel error ``code``)."""
+    fld.terms(state.copy())
+    raise NonFiniteError(f"the field evaluation failed (kernel code {code}) at a state the "
+                         "reference evaluates; this is a bug of the fast path")
+
+
+def _run_fast(
+    xi: np.ndarray,
+    plist: list[Phase],
+    plans: list[FastField],
+    starts: list[int],
+    steps: int,
+    h: float,
+    scheme: Scheme,
+    integrator: TauIntegrator,
+    substeps: int,
+    progress: Callable[[float], None] | None,
+) -> KinematicResult:
+    """:func:`_run_reference` with the compiled kernels: one call per field evaluation with
+    diagnostics (each guidance instant) and one per guidance period (its sub-steps); the
+    consensus flow's ``eigh`` is the reference's own (:class:`ConsensusFlow`)."""
+    kern = _kernels.kernels()
+    fld0 = plist[0].field
+    n, d, m = fld0.n, fld0.d, fld0.m
+    width = d + m
+    times = np.arange(steps + 1) * h
+    states = np.empty((steps + 1, n, width))
+    es = np.empty((steps + 1, n, d))
+    ec = np.empty((steps + 1, n, m))
+    r_nc = np.empty((steps + 1, n))
+    gain = np.empty((steps + 1, n))
+    xstar = np.empty((steps + 1, n, width))
+    phase_idx = np.empty(steps + 1, dtype=np.intp)
+    # scratch of the kernels, allocated once per run
+    taus, fs, js = np.empty((2 * n, m)), np.empty((2 * n, d)), np.empty((2 * n, d, m))
+    jw, jwn = np.empty((2 * n, d)), np.empty(2 * n)
+    xdot, dvec, info = np.empty((n, width)), np.empty(n), np.empty(1)
+    work, rate, nxt = np.empty((n, width)), np.empty((n, width)), np.empty((n, width))
+    counts = np.zeros(1, dtype=np.int64)
+    no_u, no_v = np.zeros((1, 1)), np.zeros(1)
+    smat, sq = np.empty((n, n)), np.empty(n)
+    integ = {TauIntegrator.EXPONENTIAL_EULER: _kernels.EXP_EULER,
+             TauIntegrator.EXPONENTIAL: _kernels.ETD2RK, TauIntegrator.RK4: _kernels.RK4}[integrator]
+    evaluations = 0
+    diverged: float | None = None
+    last = steps
+    ticks = max(1, steps // 100)
+    clock = time.perf_counter()
+    active = 0
+    for k in range(steps + 1):
+        while active + 1 < len(plist) and k >= starts[active + 1]:
+            active += 1
+        pf = plans[active]
+        fld = pf.field
+        kmax = float(np.max(fld.k))
+        evaluations += 1
+        code = kern.field(True, xi, d, *pf.args, taus, fs, js, jw, jwn, xdot, es[k], ec[k],
+                          r_nc[k], gain[k], xstar[k], dvec, info)
+        if code in (_kernels.NONFINITE_STATE, _kernels.NONFINITE_DEN):
+            diverged, last = k * h, k - 1
+            break
+        if code != _kernels.OK:
+            _raise_like_reference(fld, xi, code)
+        states[k], phase_idx[k] = xi, active
+        if k == steps:
+            break
+        if scheme is Scheme.HOLD_FIELD:
+            nxt = xi + h * xdot
+        else:
+            sub = substeps
+            u, lam = no_u, no_v
+            if integrator is not TauIntegrator.RK4:
+                if info[0] >= 0.0:  # some robot near the singular set: racing sub-steps
+                    racing = float(info[0]) * kmax / fld.vc
+                    sub = max(sub, min(_MAX_SUBSTEPS, int(np.ceil(h * racing / _RACING_LIMIT))))
+                kern.flow_matrix(pf.lap, dvec, smat, sq)
+                lam, u = np.linalg.eigh(smat)  # the reference's decomposition of the same matrix
+                u = np.ascontiguousarray(u)
+            nxt = np.empty((n, width))
+            code = kern.period(integ, sub, h, xi, xdot, d, u, sq, lam, dvec, *pf.args,
+                               taus, fs, js, jw, jwn, work, rate, nxt, counts)
+            evaluations += int(counts[0])
+            if code != _kernels.OK:
+                _raise_like_reference(fld, work, code)
+        if not np.all(np.abs(nxt) < _BLOWUP):  # also catches NaN
+            diverged, last = (k + 1) * h, k
+            break
+        xi = nxt
+        if progress is not None and k % ticks == 0:
+            progress(k / steps)
+    if progress is not None:
+        progress(1.0)
+    sl = slice(0, last + 1)
+    return KinematicResult(
+        times=times[sl], states=states[sl], es=es[sl], ec=ec[sl], r_nc=r_nc[sl],
+        gain_factor=gain[sl], xi_star=xstar[sl], phase=phase_idx[sl], scheme=scheme,
+        integrator=integrator, dt=h, substeps=int(substeps), evaluations=evaluations,
+        wall_s=time.perf_counter() - clock, diverged_at=diverged,
+        labels=tuple(p.label for p in plist), compiled=True,
     )
 
 
