@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from missions.errors import CommandLineError
 from missions.progress import bar
 from missions.runner import sigterm_interrupts
 from missions.sweep.cells import CellResult, CellStatus, CellTask, dngvf_version, metric_names, run_cell
@@ -96,7 +97,10 @@ def ray_runtime(address: str | None = None, workers: int | None = None) -> Itera
     if address is None:
         ray.init(num_cpus=workers, include_dashboard=False, **common)
     else:
-        ray.init(address=address, **common)
+        try:
+            ray.init(address=address, **common)
+        except (ConnectionError, RuntimeError, TimeoutError) as exc:  # no cluster there: the user's to fix
+            raise CommandLineError(f"--address {address}: cannot join a Ray cluster there ({exc})") from exc
     try:
         yield float(ray.cluster_resources().get("CPU", 1.0))
     finally:
