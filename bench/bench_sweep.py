@@ -47,7 +47,8 @@ def _rows(records: dict[str, dict]) -> dict[str, tuple]:
 def _on_ray(study: Study, workers: int, out: Path) -> tuple[float, float, dict[str, dict]]:
     """(runtime start-up s, study wall s, results) with a local runtime of ``workers`` CPUs."""
     t0 = time.perf_counter()
-    ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
+    ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False,
+             logging_level=logging.WARNING)
     try:
         ray.get(ray.remote(lambda: None).remote())  # the first worker up: the runtime is ready
         t1 = time.perf_counter()

@@ -84,7 +84,8 @@ WALL = ("wall_time_s", "real_time_factor")  # the machine's, not the mission's
 
 @pytest.fixture(scope="module")
 def runtime():
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="WARNING")
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
+             logging_level="WARNING")
     yield
     ray.shutdown()
 

@@ -95,7 +95,9 @@ def ray_runtime(address: str | None = None, workers: int | None = None) -> Itera
     # INFO lines ("Started a local Ray instance") too
     common: dict[str, Any] = {"log_to_driver": False, "logging_level": logging.WARNING}
     if address is None:
-        ray.init(num_cpus=workers, include_dashboard=False, **common)
+        # address="local": a new runtime of our own, even where a `ray start` cluster runs on this
+        # machine (plain ray.init() would join that one, and refuse num_cpus)
+        ray.init(address="local", num_cpus=workers, include_dashboard=False, **common)
     else:
         try:
             ray.init(address=address, **common)
