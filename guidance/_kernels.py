@@ -45,7 +45,7 @@ __all__ = ["FastField", "Kernels", "available", "kernels", "plan"]
 # surface kinds of the kernel
 _PT, _CYL, _TORUS, _PLANE, _CIRCLE = 0, 1, 2, 3, 4
 # error codes returned by the kernels (0 = fine)
-OK, NONFINITE_STATE, NONFINITE_DEN, ASSUMPTION_TAU, ASSUMPTION_STAR = 0, 1, 2, 3, 4
+OK, NONFINITE_STATE, NONFINITE_DEN, ASSUMPTION_TAU, ASSUMPTION_STAR, BLOWUP = 0, 1, 2, 3, 4, 5
 # integrator codes of the period kernel
 EXP_EULER, ETD2RK, RK4 = 0, 1, 2
 # ‖J w‖ below this (relative to ‖J‖ ‖w‖) violates Assumption 1 (as guidance.fields)
@@ -424,14 +424,15 @@ def _period(integ: int, substeps: int, h: float, xi: np.ndarray, xdot: np.ndarra
             P: np.ndarray, RT: np.ndarray, RI: np.ndarray, RS: np.ndarray, FT: np.ndarray,
             FI: np.ndarray, FS: np.ndarray, taus: np.ndarray, fs: np.ndarray, js: np.ndarray,
             jw: np.ndarray, jwn: np.ndarray, work: np.ndarray, rate: np.ndarray, nxt: np.ndarray,
-            counts: np.ndarray) -> int:
+            counts: np.ndarray, blowup: float) -> int:
     """One held-velocity guidance period (``_hold_velocity_step``) from ``xi`` with ``ξ̇ = xdot``.
 
     ``integ``: EXP_EULER / ETD2RK with the eigen-decomposition ``S = U diag(lam) Uᵀ`` of
     ``D^½ L D^½`` (``sq = √D``, ``D = dvec`` (n,)) on ``substeps`` sub-steps, or RK4 (``U``,
     ``sq``, ``lam`` unused). Writes ``nxt`` (n, d + m); ``counts[0]`` is the number of field
     evaluations. Scratch ``work`` (n, d + m) holds the last evaluated state (read it on an
-    error). Returns an error code."""
+    error). Returns an error code, ``BLOWUP`` when some entry of ``nxt`` is not below ``blowup`` in
+    magnitude (or NaN): the runner's divergence test."""
     n = xi.shape[0]
     m = xi.shape[1] - d
     hs = h / substeps
@@ -557,13 +558,18 @@ def _period(integ: int, substeps: int, h: float, xi: np.ndarray, xdot: np.ndarra
             for i in range(n):
                 for b in range(m):
                     tau[i, b] = tp[i, b] + corr[i, b]
+    counts[0] = evals
+    blown = False
     for i in range(n):
         for a in range(d):
             nxt[i, a] = xi[i, a] + h * xdot[i, a]
+            if not abs(nxt[i, a]) < blowup:
+                blown = True
         for b in range(m):
             nxt[i, d + b] = tau[i, b]
-    counts[0] = evals
-    return OK
+            if not abs(tau[i, b]) < blowup:
+                blown = True
+    return BLOWUP if blown else OK
 
 
 @dataclass(frozen=True)
@@ -616,10 +622,6 @@ def _rebind(fn: Callable[..., Any], names: dict[str, Any], jit: Callable[..., An
 # -- plans: the arrays a kernel needs for one field ---------------------------------------------
 
 
-_EMPTY1 = np.zeros(1)
-_EMPTY3 = np.zeros((1, 1, 1))
-
-
 @dataclass(frozen=True)
 class FastField:
     """Constant arrays of one :class:`GuidingField` and its surface, laid out for the kernels.
@@ -637,7 +639,7 @@ class FastField:
 
 def _surface_spec(surface: object, m: int, d: int) -> tuple[Any, ...] | None:
     """``(kind, P, RT, RI, RS, FT, FI, FS)`` of a supported surface, else None."""
-    e1, e3 = _EMPTY1, _EMPTY3
+    e1, e3 = np.zeros(1), np.zeros((1, 1, 1))  # placeholders for the tables a kind does not use
     if type(surface) is PTFrameSurface and (m, d) == (2, 3):
         ref, form = surface._hermite_ref, surface.formation
         if ref is None or type(form) is not HermiteCurve:

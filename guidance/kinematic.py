@@ -498,7 +498,7 @@ def _run_fast(
     taus, fs, js = np.empty((2 * n, m)), np.empty((2 * n, d)), np.empty((2 * n, d, m))
     jw, jwn = np.empty((2 * n, d)), np.empty(2 * n)
     xdot, dvec, info = np.empty((n, width)), np.empty(n), np.empty(1)
-    work, rate, nxt = np.empty((n, width)), np.empty((n, width)), np.empty((n, width))
+    work, rate = np.empty((n, width)), np.empty((n, width))
     counts = np.zeros(1, dtype=np.int64)
     no_u, no_v = np.zeros((1, 1)), np.zeros(1)
     smat, sq = np.empty((n, n)), np.empty(n)
@@ -510,12 +510,14 @@ def _run_fast(
     ticks = max(1, steps // 100)
     clock = time.perf_counter()
     active = 0
+    kmax = [float(np.max(p.field.k)) for p in plist]
+    states[0] = xi
     for k in range(steps + 1):
         while active + 1 < len(plist) and k >= starts[active + 1]:
             active += 1
         pf = plans[active]
         fld = pf.field
-        kmax = float(np.max(fld.k))
+        xi = states[k]  # the kernels write each next state into the record directly
         evaluations += 1
         code = kern.field(True, xi, d, *pf.args, taus, fs, js, jw, jwn, xdot, es[k], ec[k],
                           r_nc[k], gain[k], xstar[k], dvec, info)
@@ -524,31 +526,31 @@ def _run_fast(
             break
         if code != _kernels.OK:
             _raise_like_reference(fld, xi, code)
-        states[k], phase_idx[k] = xi, active
+        phase_idx[k] = active
         if k == steps:
             break
         if scheme is Scheme.HOLD_FIELD:
             nxt = xi + h * xdot
+            states[k + 1] = nxt
+            blown = not np.all(np.abs(nxt) < _BLOWUP)  # also catches NaN
         else:
             sub = substeps
             u, lam = no_u, no_v
             if integrator is not TauIntegrator.RK4:
                 if info[0] >= 0.0:  # some robot near the singular set: racing sub-steps
-                    racing = float(info[0]) * kmax / fld.vc
+                    racing = float(info[0]) * kmax[active] / fld.vc
                     sub = max(sub, min(_MAX_SUBSTEPS, int(np.ceil(h * racing / _RACING_LIMIT))))
                 kern.flow_matrix(pf.lap, dvec, smat, sq)
                 lam, u = np.linalg.eigh(smat)  # the reference's decomposition of the same matrix
-                u = np.ascontiguousarray(u)
-            nxt = np.empty((n, width))
-            code = kern.period(integ, sub, h, xi, xdot, d, u, sq, lam, dvec, *pf.args,
-                               taus, fs, js, jw, jwn, work, rate, nxt, counts)
+            code = kern.period(integ, sub, h, xi, xdot, d, u, sq, lam, dvec, *pf.args, taus, fs,
+                               js, jw, jwn, work, rate, states[k + 1], counts, _BLOWUP)
             evaluations += int(counts[0])
-            if code != _kernels.OK:
+            blown = code == _kernels.BLOWUP
+            if code != _kernels.OK and not blown:
                 _raise_like_reference(fld, work, code)
-        if not np.all(np.abs(nxt) < _BLOWUP):  # also catches NaN
+        if blown:
             diverged, last = (k + 1) * h, k
             break
-        xi = nxt
         if progress is not None and k % ticks == 0:
             progress(k / steps)
     if progress is not None:

@@ -84,7 +84,8 @@ def run_mission(
     progress: Callable[[float], None] | None = None,
     **overrides: object,
 ) -> MethodRun:
-    """Run the mission under field ``kind``; ``overrides`` replace run() options (dt, substeps...)."""
+    """Run the mission under field ``kind``; ``overrides`` replace run() options (dt, substeps...;
+    ``reference=True`` for the numpy reference path instead of the compiled kernels)."""
     surf = cfg.surface.build() if surface is None else surface
     opts: dict[str, Any] = dict(dt=cfg.dt, scheme=cfg.scheme, integrator=cfg.integrator,
                                    substeps=cfg.substeps)

@@ -202,3 +202,49 @@ def test_equal_inputs_give_bit_identical_fast_runs(taes):
     b = run(xi0.copy(), phases, 2.0)
     assert a.compiled and b.compiled
     np.testing.assert_array_equal(a.states, b.states)
+
+
+def test_cli_reference_flag_gives_the_same_table(tmp_path, monkeypatch):
+    import json
+
+    from guidance import kinematic
+    from missions import cli
+    from missions.experiments import mission_path
+
+    paths: list[bool] = []
+    real = kinematic._run_reference
+
+    def spy(*args, **kw):
+        paths.append(True)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(kinematic, "_run_reference", spy)
+    docs = []
+    for flag in ([], ["--reference"]):
+        out = tmp_path / f"helix{len(flag)}.json"
+        assert cli.main(["kinematic", str(mission_path("cylinder-helix")), "--field", "dngvf",
+                         "--field", "gvf", "--json", str(out), "--quiet", *flag]) == 0
+        docs.append(json.loads(out.read_text()))
+        # the default run took the compiled path, --reference the reference path (both fields)
+        assert len(paths) == (2 if flag else 0)
+    fast, ref = docs
+    for kind in ("gvf", "dngvf"):
+        for key in ("avg_es", "avg_ec1", "avg_ec2"):
+            assert fast["methods"][kind][key] == pytest.approx(ref["methods"][kind][key], rel=RTOL, abs=0)
+
+
+@pytest.mark.parametrize("name", ["gvf", "dngvf"])
+def test_open_reference_surface_beyond_its_ends(name):
+    # Appendix B: an open reference, τ_r ∈ [0, ≈ 23618]; v4 = -1 runs τ_r down through 0, where the
+    # surface continues as the straight extrusion of the end cross-section (the kernel's `ext` path)
+    surface = g.appendix_b_surface()
+    n = 5
+    form = g.Formation.from_offsets(np.arange(n) * 15.0, np.arange(n) * 60.0)
+    fld = g.make_field(name, surface=surface, graph=g.Graph.ring(n), formation=form, k=0.1,
+                       kc=(0.5, 0.2), v=(-1.0, 0.5), vc=10.0)
+    tau0 = np.column_stack([np.linspace(-30.0, 60.0, n), np.linspace(0.0, 400.0, n)])
+    xi0 = scatter_positions(surface, tau0, np.random.default_rng(1), 5.0)
+    ref, fast = _both(xi0, [Phase(0, fld)], 5.0)
+    _assert_same(ref, fast, (2.0, 5.0))
+    tr = ref.states[:, :, 3]
+    assert tr.min() < 0.0 < tr.max()  # robots on both sides of the reference's start

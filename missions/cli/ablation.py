@@ -34,6 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=int, default=min(4, os.cpu_count() or 1),
                    help="processes to spread the four fields over (default: CPU count, max 4)")
     p.add_argument("--quiet", action="store_true", help="no progress bars (they show on a terminal only)")
+    p.add_argument("--reference", action="store_true",
+                   help="run the numpy reference path instead of the compiled kernels (docs/kinematic.md)")
     p.set_defaults(func=run_ablation)
 
 
@@ -49,7 +51,7 @@ def run_ablation(args: argparse.Namespace) -> int:
           f"{cfg.initial.seed}; running {len(cfg.fields)} fields on {args.jobs} process(es)",
           file=sys.stderr)
     start = time.perf_counter()
-    runs = run_fields(cfg, jobs=args.jobs, show_progress=not args.quiet)
+    runs = run_fields(cfg, jobs=args.jobs, show_progress=not args.quiet, reference=args.reference)
     total = time.perf_counter() - start
     print(format_table(cfg, runs, paper=path.name == "ablation-taes.toml"))
     print(f"wall time {total:.1f} s", file=sys.stderr)

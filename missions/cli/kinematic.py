@@ -25,6 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plots", type=Path, metavar="DIR", help="write PNG figures into DIR")
     p.add_argument("--jobs", type=int, default=1, help="processes to spread the fields over")
     p.add_argument("--quiet", action="store_true", help="no progress bars (they show on a terminal only)")
+    p.add_argument("--reference", action="store_true",
+                   help="run the numpy reference path instead of the compiled kernels (docs/kinematic.md)")
     p.set_defaults(func=run_kinematic)
 
 
@@ -44,7 +46,8 @@ def run_kinematic(args: argparse.Namespace) -> int:
     if args.plots is not None:
         args.plots.mkdir(parents=True, exist_ok=True)
     print(f"{cfg.name}: {cfg.description}", file=sys.stderr)
-    runs = run_fields(cfg, fields, jobs=max(1, args.jobs), show_progress=not args.quiet)
+    runs = run_fields(cfg, fields, jobs=max(1, args.jobs), show_progress=not args.quiet,
+                      reference=args.reference)
     print(format_table(cfg, runs, paper=False))
     if args.json is not None:
         write_json(args.json, cfg, runs)
