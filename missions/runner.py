@@ -151,13 +151,13 @@ def separation_params(min_separation_m: float) -> SeparationParams | None:
 
 
 def make_world(mission: FlightMission) -> World:
-    """The mission's team on the ground: ``columns`` abreast along east, rows ``spacing_m`` apart
-    along north, all facing ``heading_deg``; ``sim`` is imported here, only when a world is built."""
+    """The mission's team on the ground (``FlightMission.ground_positions``: ``columns`` abreast along
+    east, rows ``spacing_m`` apart along north, or a glyph's picture), all facing ``heading_deg``;
+    ``sim`` is imported here, only when a world is built."""
     from sim.world import Placement, Turbulence, World, WorldConfig
 
-    c, s = mission.columns, mission.spacing_m
-    pls = tuple(Placement(north_m=s * (i // c), east_m=s * (i % c), heading_deg=mission.heading_deg)
-                for i in range(mission.vehicles))
+    pls = tuple(Placement(north_m=n, east_m=e, heading_deg=mission.heading_deg)
+                for n, e in mission.ground_positions())
     turb = None
     if mission.faults.turbulence is not None:  # [faults] turbulence: MIL-F-8785C by level
         level = mission.faults.turbulence

@@ -4,11 +4,19 @@ guiding field), validated before anything flies.
 Layout (every key with its default in ``docs/missions.md``)::
 
     [mission]    name (required), description
-    [surface]    reference ("appendix-b" | list of [x, y, z] points, ENU m), closed,
-                 formation ("circle-fit" | "circle"), formation_radius, formation_samples
+    [surface]    reference ("appendix-b" | "appendix-a" | list of [x, y, z] points, ENU m), closed,
+                 reference_scale, reference_rotation_deg, reference_offset_m (the reference's points
+                 p → scale · Rz(rotation) · p + offset: a similar copy of any reference),
+                 formation ("circle-fit" | "circle" | "points"), formation_radius, formation_samples
+                 (the two circles only), formation_points (list of [f1, f2, f3] in (T, N1, N2), m;
+                 "points" only: their closed Hermite fit (42), e.g. Appendix A's rectangle)
     [team]       vehicles (required), graph ("ring" | "directed-ring" | "complete"), columns,
-                 spacing_m, heading_deg
-    [formation]  kind ("even" | "offsets"), d1, d2 (offsets only)
+                 spacing_m, heading_deg, layout ("grid": rows of ``columns`` along east, rows along
+                 north; "formation": a glyph's picture on the ground, spacing_m per cell, its columns
+                 along the heading, the first last, its first row on the left)
+    [formation]  kind ("even" | "offsets" | "glyph"), d1, d2 (offsets only), rows, spacing (glyph
+                 only: a bitmap whose '#' cells are the vehicles, read by
+                 missions.config.kinematic.glyph_offsets as the ablation's; spacing in τ units)
     [guidance]   field, rate_hz, k, kc, v, vc (k, kc, v, vc required), singular_threshold, tau0,
                  min_substeps, max_substeps
     [flight]     altitude_m, duration_s, end ("hold" | "rtl"), project_tau
@@ -45,14 +53,15 @@ import numpy as np
 
 import guidance as g
 from autopilot.modes import MAX_WIND_M_S
-from autopilot.validation import is_number, is_positive_number
-from guidance.curves import Circle, Curve, HermiteCurve, fitted_circle
+from autopilot.validation import is_finite_number, is_number, is_positive_number
+from guidance.curves import AppendixACurve, Circle, Curve, HermiteCurve, fitted_circle
 from guidance.obstacles import Box, Obstacle, Sphere, VerticalCylinder
 from guidance.planning import PlanResult, plan_surface, surface_clearance
 from guidance.ptframe import APPENDIX_B_POINTS, PTFrameSurface
 from missions.client import VEHICLE_PARAMS, check_vehicle_params
 from missions.config.faults import FaultPlan, parse_faults
 from missions.config.kinds import FieldKind, GraphKind
+from missions.config.kinematic import glyph_offsets
 from missions.config.plan import PlanConfig, PlanConfigError, parse_plan, point3
 from missions.config.toml import ConfigError, Table, load_toml
 from missions.data import MISSIONS_DIR
@@ -63,6 +72,7 @@ __all__ = [
     "FlightConfigError",
     "FlightMission",
     "FormationCurve",
+    "LayoutKind",
     "PlannedFlight",
     "SpreadKind",
     "TurbulenceKind",
@@ -85,6 +95,7 @@ class FormationCurve(Enum):
     # ‖Ff'‖ = radius), see docs/missions.md for what that does to the decoupled fields
     CIRCLE_FIT = "circle-fit"
     CIRCLE = "circle"
+    POINTS = "points"  # the closed Hermite fit (42) of surface.formation_points (Appendix A's rectangle)
 
 
 class SpreadKind(Enum):
@@ -92,6 +103,14 @@ class SpreadKind(Enum):
 
     EVEN = "even"  # Δ1 = 0, Δ2 spreads the team evenly along the (closed) formation curve
     OFFSETS = "offsets"  # per-vehicle offsets d1, d2 (Δ_k[i, j] = d_k[i] - d_k[j])
+    GLYPH = "glyph"  # a bitmap of '#' cells (the ablation's TAES), offsets by glyph_offsets
+
+
+class LayoutKind(Enum):
+    """Where the team stands on the ground (FlightMission.ground_positions)."""
+
+    GRID = "grid"  # rows of team.columns along east, rows along north
+    FORMATION = "formation"  # the glyph's picture on the ground (formation.kind = "glyph" only)
 
 
 class EndKind(Enum):
@@ -141,8 +160,8 @@ class FlightMission:
     name: str
     description: str
     # surface
-    reference: tuple[tuple[float, float, float], ...]
-    reference_name: str  # "appendix-b" or "points"
+    reference: tuple[tuple[float, float, float], ...]  # the points flown (after the transform below)
+    reference_name: str  # "appendix-b", "appendix-a" or "points"
     closed: bool
     formation_curve: FormationCurve
     formation_radius: float
@@ -192,6 +211,17 @@ class FlightMission:
     plan: PlanConfig | None = None
     # [faults] (none by default): what is done to the links and the air (missions/config/faults.py)
     faults: FaultPlan = dataclasses.field(default_factory=FaultPlan)
+    # [surface]: the similarity applied to the named reference's points (identity by default)
+    reference_scale: float = 1.0
+    reference_rotation_deg: float = 0.0
+    reference_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # [surface] formation = "points": the formation curve's points in (T, N1, N2), m
+    formation_points: tuple[tuple[float, float, float], ...] = ()
+    # [formation] kind = "glyph": the bitmap and its spacing (τ units per cell); d1, d2 hold its offsets
+    glyph_rows: tuple[str, ...] = ()
+    glyph_spacing: tuple[float, float] = (0.0, 0.0)
+    # [team] layout: the ground grid, or the glyph's picture on the ground
+    layout: LayoutKind = LayoutKind.GRID
 
     @property
     def obstacles(self) -> tuple[Obstacle, ...]:
@@ -202,11 +232,16 @@ class FlightMission:
         """Surface (35): the Hermite fit (42) of the reference points swept by the formation curve in
         the PT frame's (T, N1) plane (f3 = 0), scale 1, rotation 0."""
         ref = HermiteCurve.fit(np.asarray(self.reference, dtype=float), closed=self.closed)
+        return PTFrameSurface(ref, self.build_formation_curve(), scale=1.0, rotation=0.0, theta0=0.0)
+
+    def build_formation_curve(self) -> Curve:
+        """The formation curve Ff: the analytic circle, the fitted one, or the closed fit (42) of
+        ``formation_points``."""
         if self.formation_curve is FormationCurve.CIRCLE:
-            form: Curve = Circle(self.formation_radius)
-        else:
-            form = fitted_circle(self.formation_radius, self.formation_samples)
-        return PTFrameSurface(ref, form, scale=1.0, rotation=0.0, theta0=0.0)
+            return Circle(self.formation_radius)
+        if self.formation_curve is FormationCurve.POINTS:
+            return HermiteCurve.fit(np.asarray(self.formation_points, dtype=float), closed=True)
+        return fitted_circle(self.formation_radius, self.formation_samples)
 
     def planned(self, progress: Callable[[int], None] | None = None) -> PlannedFlight | None:
         """The planned strip, None without [planning]; it plans on each call (seconds), calling
@@ -232,7 +267,25 @@ class FlightMission:
         n = self.vehicles
         if self.spread is SpreadKind.EVEN:
             return g.Formation.from_offsets(np.zeros(n), self.formation_period(surface) * np.arange(n) / n)
-        return g.Formation.from_offsets(np.asarray(self.d1[:n]), np.asarray(self.d2[:n]))
+        return g.Formation.from_offsets(np.asarray(self.d1[:n]), np.asarray(self.d2[:n]))  # offsets, glyph
+
+    def ground_positions(self) -> tuple[tuple[float, float], ...]:
+        """Each vehicle's place on the ground (north, east m about the mission origin). "grid": rows of
+        ``columns`` abreast along east, ``spacing_m`` apart, rows along north. "formation": the glyph's
+        picture seen from above with the direction of flight to its right, laid with that direction
+        along ``heading_deg``: glyph column c (the first is the last, at the origin) ``c · spacing_m``
+        along the heading, row r (the first on the left) ``r · spacing_m`` to the right of it."""
+        c, s = self.columns, self.spacing_m
+        if self.layout is LayoutKind.GRID:
+            return tuple((s * (i // c), s * (i % c)) for i in range(self.vehicles))
+        # the glyph's cells back from its offsets (column c ↔ d1 = -(c - mid) s1, row r ↔ d2 = -(r - mid) s2)
+        d1, d2 = np.asarray(self.d1[:self.vehicles]), np.asarray(self.d2[:self.vehicles])
+        col = np.rint((np.max(self.d1) - d1) / self.glyph_spacing[0])
+        row = np.rint((np.max(self.d2) - d2) / self.glyph_spacing[1])
+        h = math.radians(self.heading_deg)
+        ahead, right = (math.cos(h), math.sin(h)), (-math.sin(h), math.cos(h))  # (north, east)
+        return tuple((float(s * (a * ahead[0] + b * right[0])), float(s * (a * ahead[1] + b * right[1])))
+                     for a, b in zip(col, row, strict=True))
 
     def window(self) -> tuple[float, float]:
         """The metrics window in seconds of formation flight."""
@@ -285,18 +338,33 @@ class FlightMission:
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved mission as TOML-shaped tables (what :func:`parse_flight` reads back)."""
+        named = self.reference_name in ("appendix-a", "appendix-b")
+        surface: dict[str, Any] = {
+            # a point list is written as flown, so its transform is the identity
+            "reference": self.reference_name if named else [list(p) for p in self.reference],
+            "closed": self.closed, "formation": self.formation_curve.value}
+        if named:
+            surface.update(reference_scale=self.reference_scale,
+                           reference_rotation_deg=self.reference_rotation_deg,
+                           reference_offset_m=list(self.reference_offset_m))
+        if self.formation_curve is FormationCurve.POINTS:
+            surface["formation_points"] = [list(p) for p in self.formation_points]
+        else:
+            surface.update(formation_radius=self.formation_radius, formation_samples=self.formation_samples)
+        n = self.vehicles
+        if self.spread is SpreadKind.EVEN:
+            formation: dict[str, Any] = {"kind": "even"}
+        elif self.spread is SpreadKind.GLYPH and len(self.d1) == n:
+            formation = {"kind": "glyph", "rows": list(self.glyph_rows), "spacing": list(self.glyph_spacing)}
+        else:  # offsets, or the first N of a glyph (--vehicles N): its offsets as flown
+            formation = {"kind": "offsets", "d1": list(self.d1[:n]), "d2": list(self.d2[:n])}
         return {
             "mission": {"name": self.name, "description": self.description},
-            "surface": {"reference": ("appendix-b" if self.reference_name == "appendix-b"
-                                      else [list(p) for p in self.reference]),
-                        "closed": self.closed, "formation": self.formation_curve.value,
-                        "formation_radius": self.formation_radius,
-                        "formation_samples": self.formation_samples},
+            "surface": surface,
             "team": {"vehicles": self.vehicles, "graph": self.graph.value, "columns": self.columns,
-                     "spacing_m": self.spacing_m, "heading_deg": self.heading_deg},
-            "formation": ({"kind": "even"} if self.spread is SpreadKind.EVEN else
-                          {"kind": "offsets", "d1": list(self.d1[:self.vehicles]),
-                           "d2": list(self.d2[:self.vehicles])}),
+                     "spacing_m": self.spacing_m, "heading_deg": self.heading_deg,
+                     **({} if self.layout is LayoutKind.GRID else {"layout": self.layout.value})},
+            "formation": formation,
             "guidance": {"field": self.field.value, "rate_hz": self.rate_hz, "k": list(self.k),
                          "kc": list(self.kc), "v": list(self.v), "vc": self.vc,
                          "singular_threshold": self.singular_threshold, "tau0": list(self.tau0),
@@ -369,6 +437,36 @@ def _plan_tables(plan: PlanConfig) -> dict[str, Any]:
     return {"planning": planning, "obstacle": obstacles}
 
 
+#: Appendix A's reference samples (n = 100, ω = 2π(i − 1)/n, z = 10 m), as guidance.ptframe.appendix_a_surface
+APPENDIX_A_POINTS = AppendixACurve()(2.0 * np.pi * np.arange(100) / 100)
+
+
+def similar(points: np.ndarray, scale: float, rotation_deg: float,
+            offset: Sequence[float]) -> np.ndarray:
+    """``points`` (n, 3) → ``scale · Rz(rotation) · p + offset``: rotated about the vertical axis through
+    the origin (counter-clockwise seen from above, ENU), scaled about the origin, translated."""
+    a = math.radians(rotation_deg)
+    c, s = math.cos(a), math.sin(a)
+    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return scale * np.asarray(points, dtype=float) @ rz.T + np.asarray(offset, dtype=float)
+
+
+def _formation_points(st: Table) -> tuple[tuple[float, float, float], ...]:
+    """surface.formation_points: at least three finite [f1, f2, f3] whose closed fit (42) exists."""
+    raw = st.raw("formation_points")
+    ok = (isinstance(raw, list) and len(raw) >= 3
+          and all(isinstance(r, list) and len(r) == 3 and all(is_finite_number(x) for x in r) for r in raw))
+    if not ok:
+        raise st.error("formation_points", f"expected a list of at least three finite [f1, f2, f3] points "
+                       f"(m, in the frame's T, N1, N2), got {raw!r}")
+    arr = np.asarray(raw, dtype=float)
+    try:
+        HermiteCurve.fit(arr, closed=True)
+    except (ValueError, TypeError) as exc:
+        raise st.error("formation_points", f"cannot fit the closed formation curve: {exc}") from exc
+    return tuple(point3(r) for r in arr)
+
+
 def _parse_planning(data: dict[str, Any], p: Path, reference: tuple[tuple[float, float, float], ...],
                     closed: bool, radius: float) -> PlanConfig | None:
     """The optional [planning]/[[obstacle]] tables, read by missions/config/plan.py; they must plan
@@ -428,15 +526,18 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
     st = top.table("surface", {})
     ref_raw = st.raw("reference", "appendix-b")
     if ref_raw == "appendix-b":
-        reference = tuple(point3(row) for row in APPENDIX_B_POINTS)
+        raw_ref = np.asarray(APPENDIX_B_POINTS, dtype=float)
         ref_name = "appendix-b"
+    elif ref_raw == "appendix-a":
+        raw_ref = APPENDIX_A_POINTS
+        ref_name = "appendix-a"
     else:
         def numeric(row: object) -> bool:
             return isinstance(row, list) and all(is_number(x) for x in row)
 
         if not isinstance(ref_raw, list) or not all(numeric(row) for row in ref_raw):
-            raise st.error("reference", f"expected \"appendix-b\" or a list of [x, y, z] points "
-                           f"(numbers), got {ref_raw!r}")
+            raise st.error("reference", f"expected \"appendix-b\", \"appendix-a\" or a list of [x, y, z] "
+                           f"points (numbers), got {ref_raw!r}")
         try:
             arr = np.asarray(ref_raw, dtype=float)
         except ValueError:  # ragged rows
@@ -444,12 +545,31 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
         if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] < 2 or not np.all(np.isfinite(arr)):
             raise st.error("reference", f"expected a list of at least two finite [x, y, z] points, "
                            f"got shape {arr.shape}")
-        reference = tuple(point3(row) for row in arr)
+        raw_ref = arr
         ref_name = "points"
     closed = st.boolean("closed", False)
+    if ref_name == "appendix-a" and not closed:
+        raise st.error("closed", "must be true with reference = \"appendix-a\" (a closed curve: its 100 "
+                       "samples ring the origin)")
+    ref_scale = st.number("reference_scale", 1.0, positive=True)
+    ref_rot = st.number("reference_rotation_deg", 0.0)
+    ref_off = st.vector("reference_offset_m", [0.0, 0.0, 0.0], length=3)
+    reference = tuple(point3(row) for row in similar(raw_ref, ref_scale, ref_rot, ref_off))
     formation_curve = st.choice("formation", FormationCurve, FormationCurve.CIRCLE_FIT)
-    radius = st.number("formation_radius", 30.0, positive=True)
-    samples = st.integer("formation_samples", 100, minimum=3)
+    form_points: tuple[tuple[float, float, float], ...] = ()
+    if formation_curve is FormationCurve.POINTS:
+        for key in ("formation_radius", "formation_samples"):
+            if st.has(key):
+                raise st.error(key, "only with formation = \"circle-fit\" or \"circle\" (\"points\" "
+                               "fits surface.formation_points)")
+        radius, samples = 30.0, 100  # unused: the defaults, so that the mission compares equal
+        form_points = _formation_points(st)
+    else:
+        if st.has("formation_points"):
+            raise st.error("formation_points", f"only with formation = \"points\", got formation = "
+                           f"{formation_curve.value!r}")
+        radius = st.number("formation_radius", 30.0, positive=True)
+        samples = st.integer("formation_samples", 100, minimum=3)
     st.done()
 
     tt = top.table("team")
@@ -458,15 +578,30 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
     columns = tt.integer("columns", 4, minimum=1)
     spacing = tt.number("spacing_m", 15.0, positive=True)
     heading = tt.number("heading_deg", 0.0)
+    layout = tt.choice("layout", LayoutKind, LayoutKind.GRID)
     tt.done()
 
     ft = top.table("formation", {})
     spread = ft.choice("kind", SpreadKind, SpreadKind.EVEN)
     d1: tuple[float, ...] = ()
     d2: tuple[float, ...] = ()
+    glyph_rows: tuple[str, ...] = ()
+    glyph_spacing: tuple[float, float] = (0.0, 0.0)
     if spread is SpreadKind.OFFSETS:
         d1 = ft.vector("d1", length=vehicles, fill=True)
         d2 = ft.vector("d2", length=vehicles, fill=True)
+    elif spread is SpreadKind.GLYPH:
+        rows = ft.raw("rows")
+        if not isinstance(rows, list) or not rows or not all(isinstance(r, str) for r in rows):
+            raise ft.error("rows", f"expected a non-empty list of strings ('#' = a vehicle), got {rows!r}")
+        glyph_rows = tuple(rows)
+        glyph_spacing = ft.vector("spacing", length=2, positive=True, fill=True)
+        o1, o2 = glyph_offsets(list(glyph_rows), glyph_spacing)
+        if o1.size != vehicles:
+            raise ft.error("rows", f"the glyph has {o1.size} '#' cells but team.vehicles = {vehicles}")
+        d1, d2 = tuple(float(x) for x in o1), tuple(float(x) for x in o2)
+    if layout is LayoutKind.FORMATION and spread is not SpreadKind.GLYPH:
+        raise tt.error("layout", f"\"formation\" needs formation.kind = \"glyph\", got {spread.value!r}")
     ft.done()
 
     gt = top.table("guidance")
@@ -541,6 +676,9 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
     top.ignore("planning", "obstacle")  # read by _parse_planning below
     top.done()
     plan = _parse_planning(data, p, reference, closed, radius)
+    if plan is not None and formation_curve is FormationCurve.POINTS:
+        raise FlightConfigError(p, "planning", "needs surface.formation = \"circle-fit\" or \"circle\" "
+                                "(the planner sweeps the circle of surface.formation_radius)")
 
     mission = FlightMission(
         path=p, name=name, description=description, reference=reference,
@@ -553,7 +691,9 @@ def parse_flight(data: dict[str, Any], path: Path | str = "<mission>") -> Flight
         seed=seed, wind_ned_m_s=wind, turbulence=turb, turbulence_wind_m_s=turb_wind,
         turbulence_severity=turb_sev, log_rate_hz=log_rate, vehicle_params=vehicle_params, plan=plan,
         faults=faults,
-        min_separation_m=min_sep,
+        min_separation_m=min_sep, reference_scale=ref_scale, reference_rotation_deg=ref_rot,
+        reference_offset_m=ref_off, formation_points=form_points, glyph_rows=glyph_rows,
+        glyph_spacing=glyph_spacing, layout=layout,
     )
     _check_turbulence(mission, "faults.turbulence")
     try:

@@ -5,7 +5,10 @@
   formation snapshots (the team joined in slot order) at a few formation instants;
 * ``trajectories_3d.png`` — the same in 3-D over the surface;
 * ``errors_es.png`` — mean‖e_s‖ versus formation time, one line per run;
-* ``errors_ec.png`` — mean|e_c1| and mean|e_c2| versus formation time, one line per run.
+* ``errors_ec.png`` — mean|e_c1| and mean|e_c2| versus formation time, one line per run;
+* ``formation_tau_3d.png`` — for a glyph formation (``formation.kind = "glyph"``, the TAES mission):
+  the formation in its own (τ1, τ2) frame and in 3-D at three instants, per run, so that the letters
+  are seen (:mod:`missions.plots.formation`).
 
 A mission with obstacles has them drawn in both trajectory figures. Existing figures are never
 overwritten (:func:`~missions.compare.check_outputs`).
@@ -21,8 +24,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from missions.compare import RunRecord, check_outputs
-from missions.config.flight import FlightMission
+from missions.config.flight import FlightMission, SpreadKind
 from missions.plots import subplots
+from missions.plots.formation import FORMATION_PLOT, check_formation_output, formation_figure
 from missions.plots.obstacles import draw_obstacles_3d, draw_obstacles_top
 
 __all__ = ["write_plots"]
@@ -67,6 +71,7 @@ def _snapshot(run: RunRecord, t_form: float) -> np.ndarray:
 def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
     out = Path(out_dir)
     check_outputs(plots=out)
+    check_formation_output(out)
     out.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
     mission = next((m for r in runs if (m := r.mission()) is not None), None)
@@ -162,4 +167,10 @@ def write_plots(out_dir: Path | str, runs: Sequence[RunRecord]) -> list[Path]:
     fig.tight_layout()
     paths.append(out / "errors_ec.png")
     fig.savefig(paths[-1], dpi=110)
+
+    # a glyph's letters: the formation in (τ1, τ2) and 3-D at three instants
+    if mission is not None and mission.spread is SpreadKind.GLYPH:
+        fig = formation_figure(runs)
+        paths.append(out / FORMATION_PLOT)
+        fig.savefig(paths[-1], dpi=110)
     return paths
