@@ -43,6 +43,7 @@ def test_the_bundled_mission_flies_the_ablations_glyph(taes: Any) -> None:
     abl = load_mission(resolve_mission("ablation-taes")).phases[0].formation
     d1, d2 = glyph_offsets(list(m.glyph_rows), m.glyph_spacing)
     np.testing.assert_allclose(m.d1, d1)
+    np.testing.assert_allclose(m.d2, d2)
     # the ablation's Δ (spacing 40, 40) scaled by 5.5 along τ1 and 5 along τ2
     np.testing.assert_allclose(np.asarray(m.build_formation().deltas[0]), 5.5 * np.asarray(abl.deltas[0]),
                                atol=1e-9)
@@ -120,7 +121,8 @@ def test_the_first_vehicles_of_a_glyph_read_back_as_offsets(taes: Any) -> None:
 def test_a_transformed_point_list_is_written_as_flown() -> None:
     doc = load_flight(resolve_mission("sitl_8vtol")).to_dict()
     doc["surface"]["reference"] = [[0.0, 0.0, 50.0], [100.0, 0.0, 50.0], [100.0, 100.0, 60.0]]
-    doc["surface"].update(reference_scale=2.0, reference_rotation_deg=90.0, reference_offset_m=[1.0, 2.0, 3.0])
+    doc["surface"].update(reference_scale=2.0, reference_rotation_deg=90.0,
+                          reference_offset_m=[1.0, 2.0, 3.0])
     doc["surface"]["closed"] = False
     m = parse_flight(doc)
     np.testing.assert_allclose(m.reference[1], [1.0, 202.0, 103.0], atol=1e-9)  # 2 · Rz(90°) · p + offset
