@@ -1,12 +1,13 @@
 """The 8-VTOL mission in steady wind with light turbulence, GVF against DNGVF (in-process).
 
     PYTHONPATH=. python bench/bench_wind.py [--duration S] [--seed N] [--speeds 0,3,5,8] [--vc V]
-                                            [--out DIR]
+                                            [--no-wind-aware] [--out DIR]
 
 Every cell: a wind of each speed blowing to north, east, south and west (the calm one once), with
 JSBSim's MIL-F-8785C turbulence at the faults' "light" level (W20 = 15 kt, index 2), flown by both
 fields with the wind-aware controller (``MissionPlan.wind_aware``, the vehicle's own wind
-estimate). Prints avg‖e_s‖, avg|e_c1|, avg|e_c2|, max bank, min airspeed, min separation, whether
+estimate; ``--no-wind-aware``: the paper's controller, no wind estimate). Prints avg‖e_s‖,
+avg|e_c1|, avg|e_c2|, max bank, min airspeed, min separation, whether
 every vehicle flew to the end, and whether DNGVF is below GVF on all three averages. Not a test:
 it only prints.
 """
@@ -29,12 +30,14 @@ KEYS = ("avg_es", "avg_ec1", "avg_ec2", "max_bank_deg", "min_airspeed_m_s", "min
 
 
 def fly(field: FieldKind, wind: tuple[float, float, float], duration: float, seed: int, out: Path,
-        vc: float | None = None) -> dict:
+        vc: float | None = None, wind_aware: bool = True) -> dict:
     m = load_flight(resolve_mission("sitl_8vtol")).with_overrides(
         duration_s=duration, wind_ned_m_s=wind, field=field, seed=seed)
     m = dataclasses.replace(m, turbulence=TurbulenceKind.MILSPEC, turbulence_wind_m_s=LIGHT.w20_m_s,
                             turbulence_severity=LIGHT.severity, vc=m.vc if vc is None else vc)
-    return Runner(m, make_link(m), out).run().summary
+    runner = Runner(m, make_link(m), out)
+    runner.plan = dataclasses.replace(runner.plan, wind_aware=wind_aware)
+    return runner.run().summary
 
 
 def main() -> None:
@@ -43,6 +46,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0, help="turbulence seed (default 0)")
     ap.add_argument("--speeds", default="0,3,5,8", help="wind speeds, m/s (default 0,3,5,8)")
     ap.add_argument("--vc", type=float, help="the field's v_c, m/s (default: the mission's, 15)")
+    ap.add_argument("--no-wind-aware", action="store_true",
+                    help="fly the paper's controller (heading and airspeed of the ground velocity)")
     ap.add_argument("--out", type=Path, help="run directories here (default: a temporary folder)")
     args = ap.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="bench-wind-"))
@@ -56,7 +61,7 @@ def main() -> None:
         rows = {}
         for field in (FieldKind.GVF, FieldKind.DNGVF):
             s = fly(field, wind, args.duration, args.seed, out / f"{field.value}_{label.replace(' ', '_')}",
-                    args.vc)
+                    args.vc, not args.no_wind_aware)
             rows[field] = s
             row = " ".join(f"{s['metrics'][k]:16.4f}" if s["metrics"][k] is not None else f"{'—':>16}"
                            for k in KEYS)
