@@ -1,8 +1,9 @@
 """Compiled kernels of the fast kinematic runner (:func:`guidance.kinematic.run`, ``reference=False``).
 
 The reference runner evaluates a field with about a hundred numpy calls on ``(n, 5)`` arrays (for
-51 robots ≈ 200-260 µs, almost all call overhead). Here one compiled call evaluates the surface and
-the field for every robot (≈ 5-10 µs), and a second one does everything of a guidance period after
+51 robots ≈ 200-300 µs, almost all call overhead). Here one compiled call evaluates the surface and
+the field for every robot (≈ 20-45 µs for 51 robots on the PT-frame surface, call included), and a
+second one does everything of a guidance period after
 the eigen-decomposition (the ETD2RK / exponential-Euler / RK4 sub-steps with their field
 evaluations, the ``φ1``/``φ2`` products and the held-velocity update). The 51 × 51 ``eigh`` stays a
 numpy (LAPACK) call, on the same matrix the reference builds.
@@ -11,7 +12,7 @@ The kernels are plain Python functions compiled by numba on first use (``cache=T
 machine code is kept under ``__pycache__``, so only the first run on a machine pays the
 compilation, ≈ 10-20 s; later processes load it in well under a second). numba is an optional
 dependency (the ``fast`` extra); without it :func:`available` is false and the runner uses the
-reference path, which gives the same numbers.
+reference path, which gives the same numbers to rounding.
 
 Supported: the built-in surfaces (PT-frame surfaces with a Hermite reference curve, a Hermite
 formation curve and constant scale and rotation, such as Appendices A and B; ``Cylinder``,
@@ -19,9 +20,14 @@ formation curve and constant scale and rotation, such as Appendices A and B; ``C
 exponential integrators; RK4 and ``HOLD_FIELD`` with any graph. Anything else returns ``None``
 from :func:`plan` and the runner falls back to the reference path.
 
-Arithmetic follows the reference operation by operation (same formulas, same order of the small
-sums), so the two paths agree to rounding (≈ 1e-15 per evaluation); they are not bit-identical
-(numpy's matmuls go through BLAS, its ``pow``/``sin``/``cos`` may use SIMD libraries).
+Arithmetic follows the reference formula by formula (same order of the small sums; the Laplacian
+products replay the field's CSR entries in their order), so the two paths agree to rounding
+(≈ 1e-16 relative per evaluation); they are not bit-identical (numpy's stacked matmuls go through
+BLAS, its ``pow``/``sin``/``cos``/``expm1`` through SIMD libraries), which chaotic runs amplify
+(docs/kinematic.md, "The compiled runner").
+
+No module-level mutable state: the compiled dispatchers are built by :func:`kernels`, memoized per
+process.
 """
 
 from __future__ import annotations
