@@ -73,16 +73,11 @@ def test_ablation_surface_each_field(taes, name):
     _assert_same(ref, fast, (2.0, 6.0))
     # the states move by metres: a kernel that returned its input would fail
     assert np.abs(fast.states[-1] - fast.states[0]).max() > 1.0
-
-
-def test_ablation_ngvf_racing_substeps_are_the_references(taes):
-    cfg, surface, xi0 = taes
-    phases = build_phases(cfg, FieldKind.NGVF, surface)
-    ref, fast = _both(xi0, phases, 6.0, dt=cfg.dt, substeps=cfg.substeps)
-    _assert_same(ref, fast, None)
-    # 60 periods at 2 sub-steps would be 60 · 4 + 1 evaluations: some periods raced
-    assert ref.evaluations > 60 * 4 + 1
-    assert np.any(ref.gain_factor != 1.0)  # the gain adaptation is exercised too
+    if name == "ngvf":
+        # 60 periods at 2 sub-steps would be 60 · 4 + 1 evaluations: some periods raced (and the
+        # equal counts above say the same ones), and the gain adaptation acted
+        assert ref.evaluations > 60 * 4 + 1
+        assert np.any(ref.gain_factor != 1.0)
 
 
 # RK4 needs h' · rate < 2.8, and GVF's consensus rate reaches 1150/s on this surface
