@@ -243,3 +243,14 @@ def test_open_reference_surface_beyond_its_ends(name):
     _assert_same(ref, fast, (2.0, 5.0))
     tr = ref.states[:, :, 3]
     assert tr.min() < 0.0 < tr.max()  # robots on both sides of the reference's start
+
+
+def test_without_numba_the_runner_is_the_reference(taes, monkeypatch):
+    from guidance import _kernels
+
+    cfg, surface, xi0 = taes
+    phases = build_phases(cfg, FieldKind.DNGVF, surface)
+    monkeypatch.setattr(_kernels, "available", lambda: False)
+    res = run(xi0, phases, 1.0)
+    assert not res.compiled
+    np.testing.assert_array_equal(res.states, run(xi0, phases, 1.0, reference=True).states)
