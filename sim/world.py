@@ -233,13 +233,41 @@ class World:
             self._update_min_distance()  # positions were refreshed by this step's outer loops
 
     def run_until(self, t_s: float) -> None:
-        """Step until ``time_s`` ≥ ``t_s`` (to the physics step at or after it)."""
+        """Step until ``time_s`` ≥ ``t_s`` (to the physics step at or after it).
+
+        Vehicle by vehicle: each vehicle runs the whole span before the next one starts, which gives
+        the same states as :meth:`step` round the team, bit for bit (no vehicle reads another's state
+        within a step; the minimum distance is taken from the positions each vehicle had at each
+        outer-loop boundary, in time order), and keeps one JSBSim model's memory in the cache for
+        the span: round-robin, 100 models cost 3.5× a model's step each (``bench/bench_scale.py``).
+        If a vehicle diverges (:class:`SimDivergedError`) the vehicles after it have not run the span.
+        """
         if not is_finite_number(t_s):
             raise WorldConfigError(f"t_s must be a finite number, got {t_s!r}")
         n = math.ceil(t_s / self._dt - 1e-9) - self._k
-        step = self.step
-        for _ in range(n):
-            step()
+        if n <= 1 or len(self._vehicles) == 1:
+            step = self.step
+            for _ in range(n):
+                step()
+            return
+        k0, div = self._k, self._pos_div
+        # the steps after which World.step takes the minimum distance (the outer loops just ran)
+        marks = [j for j in range(n) if (k0 + j + 1) % div == 1 or div == 1]
+        seen: list[list[Vec3]] = [[] for _ in marks]
+        for v in self._vehicles:
+            vstep = v.step
+            j0 = 0
+            for b, j in enumerate(marks):
+                for _ in range(j - j0 + 1):
+                    vstep()
+                j0 = j + 1
+                seen[b].append(v.position_ned)
+            for _ in range(n - j0):
+                vstep()
+        for b, j in enumerate(marks):
+            self._k = k0 + j + 1
+            self._update_min_distance(seen[b])
+        self._k = k0 + n
 
     def run_for(self, seconds: float) -> None:
         """Step for ``seconds`` (to the physics step at or after ``time_s + seconds``)."""
@@ -270,19 +298,21 @@ class World:
     def min_distance(self) -> MinDistance:
         return self._min
 
-    def _update_min_distance(self) -> None:
-        pos = [v.position_ned for v in self._vehicles]
+    def _update_min_distance(self, positions: list[Vec3] | None = None) -> None:
+        """The minimum distance so far, with the vehicles at ``positions`` (default: where they are)
+        at ``time_s``; the earliest pair wins a tie (the first in row order at one instant)."""
+        pos = [v.position_ned for v in self._vehicles] if positions is None else positions
+        n = len(pos)
+        if n < 2:
+            return
+        x = np.asarray(pos, dtype=float)
+        d2 = np.sum((x[:, None, :] - x[None, :, :]) ** 2, axis=2)
+        iu = np.triu_indices(n, 1)
+        pairs = d2[iu]
+        k = int(np.argmin(pairs))  # the first minimum in row order, as the nested loop found it
         best = self._min.distance_m
-        pair = None
-        for i in range(len(pos)):
-            a = pos[i]
-            for j in range(i + 1, len(pos)):
-                b = pos[j]
-                d2 = (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2
-                if d2 < best * best:
-                    best, pair = math.sqrt(d2), (i, j)
-        if pair is not None:
-            self._min = MinDistance(best, self.time_s, pair)
+        if pairs[k] < best * best:
+            self._min = MinDistance(math.sqrt(float(pairs[k])), self.time_s, (int(iu[0][k]), int(iu[1][k])))
 
     def summary(self) -> dict[str, object]:
         """What a log wants at the end: time, vehicles, the minimum distance and when it occurred."""

@@ -246,3 +246,32 @@ def test_world_is_silent_and_writes_no_files(capfd: pytest.CaptureFixture[str], 
     w.vehicle(1).aircraft.reset(InitialConditions())
     assert capfd.readouterr() == ("", "")
     assert list(tmp_path.iterdir()) == []
+
+
+def _mixed_world() -> World:
+    """Five vehicles doing different things in turbulence: two loitering, three taking off."""
+    pls = (Placement(east_m=0.0, alt_agl_m=100.0, airspeed_m_s=15.0, pitch_deg=3.4),
+           Placement(east_m=30.0, alt_agl_m=100.0, airspeed_m_s=15.0, pitch_deg=3.4, heading_deg=180.0),
+           Placement(north_m=5.0), Placement(north_m=5.0, east_m=12.0), Placement(north_m=5.0, east_m=24.0))
+    w = World(WorldConfig(placements=pls, turbulence=Turbulence("milspec", 7.7, 2), seed=3,
+                          wind_ned_m_s=(2.0, -1.0, 0.0)))
+    for i in (2, 3, 4):
+        assert w.arm(i).accepted and w.takeoff(i, 20.0 + 5 * i).accepted
+    return w
+
+
+def test_run_until_vehicle_by_vehicle_is_the_round_robin_step_bit_for_bit() -> None:
+    # run_until advances each vehicle over the whole span before the next; step() goes round the
+    # team once per physics step: the vehicles never read each other, so every state must be equal
+    # exactly, and the minimum distance (taken at each outer-loop boundary) too
+    a, b = _mixed_world(), _mixed_world()
+    for span in (0.004, 0.05, 0.013, 1.0, 0.3, 2.0):  # 1, 12.5 → 13, 3.25 → 4 … steps
+        a.run_for(span)
+        while b.steps < a.steps:
+            b.step()
+        assert a.time_s == b.time_s
+        for va, vb in zip(a.vehicles, b.vehicles, strict=True):
+            assert va.state() == vb.state()
+            assert va.position_ned == vb.position_ned
+        assert a.min_distance == b.min_distance
+    assert math.isfinite(a.min_distance.distance_m) and a.min_distance.distance_m < 30.0
