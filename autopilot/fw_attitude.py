@@ -88,11 +88,13 @@ class FwAttitudeControl:
               max(-self._y_max, min(self._y_max, rs)))
         s = self._trim / v_ctl
         s2 = s * s
-        out = [0.0, 0.0, 0.0]
-        for i in range(3):
-            kp, ki, kff, imax = self._gains[i]
-            e = sp[i] - meas[i]
-            integ = self._integ[i] + ki * e * s2 * dt
-            self._integ[i] = integ = max(-imax, min(imax, integ))
-            out[i] = _clip1(kff * sp[i] * s + kp * e * s2 + integ)
-        return FwActuators(out[0], out[1], out[2], sp)
+        return FwActuators(self._axis(0, sp[0], meas[0], s, s2, dt), self._axis(1, sp[1], meas[1], s, s2, dt),
+                           self._axis(2, sp[2], meas[2], s, s2, dt), sp)
+
+    def _axis(self, i: int, sp: float, meas: float, s: float, s2: float, dt: float) -> float:
+        """Rate loop ``i``: P + I (bounded) + FF with the airspeed scaling, clipped to [-1, 1]."""
+        kp, ki, kff, imax = self._gains[i]
+        e = sp - meas
+        integ = self._integ[i] + ki * e * s2 * dt
+        self._integ[i] = integ = max(-imax, min(imax, integ))
+        return _clip1(kff * sp * s + kp * e * s2 + integ)

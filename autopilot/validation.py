@@ -80,6 +80,10 @@ def finite(name: str, value: object) -> float:
 
 def finite3(name: str, value: Sequence[float]) -> tuple[float, float, float]:
     """Return a length-3 sequence as three finite floats."""
+    if type(value) is tuple and len(value) == 3:  # fast path: three floats whose sum is finite
+        a, b, c = value  # (±inf and NaN carry into the sum; an overflowing sum takes the slow path)
+        if type(a) is float and type(b) is float and type(c) is float and (a + b + c) - (a + b + c) == 0.0:
+            return (a, b, c)
     try:
         n = len(value)
     except TypeError as exc:

@@ -346,8 +346,8 @@ class Aircraft:
     # ----------------------------------------------------------------- state
     def state(self) -> AircraftState:
         """A frozen snapshot read through cached property nodes."""
-        (t, lat, lon, hsl, hagl, vn, ve, vd, phi, theta, psi, p, q, r, vt, ax, ay, az, wow) = (
-            node.get_double_value() for node in self._read)
+        (t, lat, lon, hsl, hagl, vn, ve, vd, phi, theta, psi, p, q, r, vt, ax, ay, az, wow) = [
+            node.get_double_value() for node in self._read]
         cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
         cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
         cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
@@ -380,6 +380,26 @@ class Aircraft:
         order) and ``pusher_throttle`` in [0, 1]. Values outside these ranges and non-finite values
         are refused with ``ControlError`` (nothing is written): clipping is the firmware's decision.
         """
+        if type(lift_throttles) is tuple and len(lift_throttles) == N_LIFT:
+            # fast path (every attitude step): plain floats within their ranges, written at once;
+            # anything else (NaN fails the range tests) takes the checks below and their messages
+            l0, l1, l2, l3 = lift_throttles
+            if (type(aileron) is float and type(elevator) is float and type(rudder) is float
+                    and type(l0) is float and type(l1) is float and type(l2) is float and type(l3) is float
+                    and type(pusher_throttle) is float
+                    and -1.0 <= aileron <= 1.0 and -1.0 <= elevator <= 1.0 and -1.0 <= rudder <= 1.0
+                    and 0.0 <= l0 <= 1.0 and 0.0 <= l1 <= 1.0 and 0.0 <= l2 <= 1.0 and 0.0 <= l3 <= 1.0
+                    and 0.0 <= pusher_throttle <= 1.0):
+                w = self._write
+                w[0].set_double_value(aileron)
+                w[1].set_double_value(elevator)
+                w[2].set_double_value(rudder)
+                w[3].set_double_value(l0)
+                w[4].set_double_value(l1)
+                w[5].set_double_value(l2)
+                w[6].set_double_value(l3)
+                w[7].set_double_value(pusher_throttle)
+                return
         try:
             n_lift = len(lift_throttles)
         except TypeError:
