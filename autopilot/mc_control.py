@@ -238,14 +238,20 @@ class McAttitudeControl:
               max(-rmax[2], min(rmax[2], k[2] * err[2])))
         prev = self._prev_rates
         self._prev_rates = meas
-        torque = [0.0, 0.0, 0.0]
-        for i in range(3):
-            kp, ki, kd, ilim = self._pid[i]
-            e = sp[i] - meas[i]
-            d = 0.0 if prev is None else (meas[i] - prev[i]) / dt
-            u = kp * e + self._integ[i] - kd * d
-            if -1.0 < u < 1.0:  # integrate only while the torque is not saturated
-                self._integ[i] = max(-ilim, min(ilim, self._integ[i] + ki * e * dt))
-            torque[i] = max(-1.0, min(1.0, u))
-        motors = _mix_quad_x(thrust, torque[0], torque[1], torque[2])
-        return McActuators(motors, (torque[0], torque[1], torque[2]), sp)
+        if prev is None:
+            t0, t1, t2 = self._rate(0, sp[0], meas[0], 0.0, dt), self._rate(1, sp[1], meas[1], 0.0, dt), \
+                self._rate(2, sp[2], meas[2], 0.0, dt)
+        else:
+            t0 = self._rate(0, sp[0], meas[0], (meas[0] - prev[0]) / dt, dt)
+            t1 = self._rate(1, sp[1], meas[1], (meas[1] - prev[1]) / dt, dt)
+            t2 = self._rate(2, sp[2], meas[2], (meas[2] - prev[2]) / dt, dt)
+        return McActuators(_mix_quad_x(thrust, t0, t1, t2), (t0, t1, t2), sp)
+
+    def _rate(self, i: int, sp: float, meas: float, d: float, dt: float) -> float:
+        """Rate loop ``i`` (P, I, D on the measurement ``d``): its torque, clipped to [-1, 1]."""
+        kp, ki, kd, ilim = self._pid[i]
+        e = sp - meas
+        u = kp * e + self._integ[i] - kd * d
+        if -1.0 < u < 1.0:  # integrate only while the torque is not saturated
+            self._integ[i] = max(-ilim, min(ilim, self._integ[i] + ki * e * dt))
+        return max(-1.0, min(1.0, u))
