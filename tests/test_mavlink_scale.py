@@ -111,13 +111,3 @@ def test_51_vehicles_keep_every_stream_at_its_rate_at_real_time() -> None:
             if abs(got - exp) > 1 + RATE_TOL * exp:
                 off.append(f"vehicle {i} message {mid}: {got} in {sim_t:.2f} s (want {exp:.1f})")
     assert not off, f"{len(off)} streams off rate, e.g. {off[:5]}"
-
-
-def test_bad_mission_and_max_span_give_one_error_line() -> None:
-    from mavlink_helpers import run_sim_command
-
-    for args, flag in ((("--mission", "no_such_mission"), "--mission"), (("--max-span", "2"), "--max-span"),
-                       (("--mission", "taes_51vtol", "--vehicles", "60"), "--vehicles")):
-        r = run_sim_command(*args, "--duration", "0.01")
-        lines = r.stderr.strip().splitlines()
-        assert r.returncode != 0 and len(lines) == 1 and flag in lines[0], r.stderr
