@@ -19,7 +19,7 @@ from sim.world import MAX_WIND_M_S, WorldConfig
 # the flag of each ServerConfig field the flags set (a ServerConfigError names the field)
 _FLAG = {"port": "--port", "local_port": "--local-port", "bind_host": "--bind", "remote_host": "--remote",
          "speed": "--speed", "rates": "--rate", "gcs": "--no-gcs", "gcs_port": "--gcs-port",
-         "gcs_local_port": "--gcs-local-port", "gcs_host": "--gcs-host", "max_span_s": "--max-span"}
+         "gcs_local_port": "--gcs-local-port", "gcs_host": "--gcs-host"}
 
 
 def _host(text: str) -> str:
@@ -121,9 +121,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="telemetry rate override (simulated Hz), e.g. attitude=50; repeatable")
     p.add_argument("--signing-key", type=_key, default=None, metavar="HEX",
                    help="MAVLink 2 signing key (64 hex digits); unsigned packets are then rejected")
-    p.add_argument("--max-span", type=float, default=0.05, metavar="S",
-                   help="step the world up to S simulated seconds at once between telemetry deadlines, "
-                        "in [0, 1] (default 0.05; 0: one physics step at a time)")
     p.add_argument("--duration", type=positive_float(), default=None,
                    help="stop after this much simulated time (s; default: until interrupted)")
     p.set_defaults(func=run)
@@ -140,7 +137,7 @@ def _config(args: argparse.Namespace) -> ServerConfig:
                             remote_host=args.remote, speed=args.speed, rates=rates,
                             signing_key=args.signing_key, params=dict(args.param), gcs=args.gcs,
                             gcs_port=args.gcs_port, gcs_local_port=args.gcs_local_port,
-                            gcs_host=args.gcs_host, max_span_s=args.max_span)
+                            gcs_host=args.gcs_host)
     except ServerConfigError as exc:
         flags = _FLAG.get(exc.field, exc.field)
         if exc.other is not None:
