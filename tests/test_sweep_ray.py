@@ -23,7 +23,10 @@ from missions.sweep.run import cell_record, manifest, run_study, tasks
 from missions.sweep.study import Study, load_study
 
 ray = pytest.importorskip("ray")
-pytestmark = pytest.mark.xdist_group("ray")
+# one worker for the module (one shared runtime), and the PX4 SITL tests' worker: the runtime's own
+# worker processes beside PX4 SITL, which flies in real time, starve it (CI saw PX4 bank 50.08° past
+# its 50° roll limit, measured 37–40° otherwise)
+pytestmark = pytest.mark.xdist_group("px4")
 
 CIRCLE = """
 [mission]
