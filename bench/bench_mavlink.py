@@ -24,7 +24,6 @@ The server's CPU per 1x of simulated time is printed too: its ceiling on a free 
 stopped (event, then terminate, then kill) and every socket closed.
 
     PYTHONPATH=. python bench/bench_mavlink.py [--speeds 1,2,5,8,12,16] [--window 3] [--repeat 3] [--all]
-        [--vehicles 8,16,32,51] [--gcs] [--streams all|mission] [--max-span S] [--profile]
 """
 
 from __future__ import annotations
@@ -45,8 +44,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.frames import euler_to_quat
 from autopilot.modes import Mode
 from missions.link import MavlinkLink
-from missions.link.mavlink import CLIENT_STREAM_RATES
-from sim.endpoint import STREAM_BY_ID, StreamRates
+from sim.endpoint import StreamRates
 from sim.ports import free_port_block
 from sim.server import ServerConfig, SimServer
 from sim.world import Placement, WorldConfig
@@ -188,47 +186,20 @@ def _pct(xs: list[float], q: float) -> float:
     return xs[min(len(xs) - 1, round(q * (len(xs) - 1)))]
 
 
-def expected_rates(streams: str) -> dict[str, float]:
-    """Stream (StreamRates field) -> the Hz the client should hear: the server's defaults ("all": the
-    client asks nothing), or what ``dngvf run`` asks (:data:`CLIENT_STREAM_RATES`, "mission"); the
-    ATTITUDE_TARGET echo at ECHO_HZ either way."""
+def trial(speed: float, window_s: float, profile: bool = False) -> Trial:
+    base = free_port_block(2 * N)
     rates = StreamRates()
-    out = {f.name: float(getattr(rates, f.name)) for f in fields(StreamRates)}
-    if streams == "mission":
-        for mid, hz in CLIENT_STREAM_RATES.items():
-            out[STREAM_BY_ID[mid]] = hz
-    out["attitude_target"] = ECHO_HZ
-    return out
-
-
-def client_rates(streams: str) -> dict[int, float]:
-    """What the bench's link asks of every vehicle at first contact (SET_MESSAGE_INTERVAL)."""
-    if streams == "all":
-        return {}
-    return {**CLIENT_STREAM_RATES, mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: ECHO_HZ}
-
-
-def trial(speed: float, window_s: float, profile: bool = False, *, n: int = N, gcs: bool = False,
-          streams: str = "all", max_span_s: float | None = None) -> Trial:
-    N = n  # the bench's vehicle count (the module's N the default)
-    base = free_port_block(4 * N + 1)
-    rates = StreamRates()
-    expected = expected_rates(streams)
     placements = tuple(Placement(east_m=200.0 * i, alt_agl_m=100.0, airspeed_m_s=15.0, pitch_deg=3.4)
                        for i in range(N))
-    # by default the API link alone (no GCS link): the figures are those of the link the client flies;
-    # with ``gcs`` every vehicle's GCS link sends too, to a port nobody reads (as with no QGroundControl)
-    span = {} if max_span_s is None else {"max_span_s": max_span_s}
+    # the API link alone (no GCS link): the figures stay those of the link the client flies
     cfg = ServerConfig(world=WorldConfig(placements=placements), port=base, local_port=base + N,
-                       speed=speed, rates=rates, gcs=gcs, gcs_local_port=base + 2 * N, gcs_port=base + 4 * N,
-                       params={}, **span)  # a dict: a mappingproxy does not pickle (spawn)
+                       speed=speed, rates=rates, gcs=False)
     sim_window = max(window_s * speed, 10.0)
     wall_window = sim_window / speed
     probe = _Probe(speed, N)
     ctx = mp.get_context("spawn")
     stop, ready, out = ctx.Event(), ctx.Event(), ctx.Queue()
-    link = BenchLink(N, probe, ports=tuple(range(base, base + N)), time_scale=speed,
-                     stream_rates=client_rates(streams),
+    link = BenchLink(N, probe, ports=tuple(range(base, base + N)), time_scale=speed, stream_rates={},
                      command_timeout_s=0.5)
     child = ctx.Process(target=_serve, args=(cfg, stop, ready, out, wall_window + 60.0, profile),
                         daemon=True)
@@ -267,10 +238,9 @@ def trial(speed: float, window_s: float, profile: bool = False, *, n: int = N, g
 
         sent: list[_Sent] = []
         tick(False)
-        if streams == "all":  # else asked with the others at first contact
-            for i in range(N):
-                link.command(i, "echo rate", mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
-                             (float(mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET), 1e6 / ECHO_HZ))
+        for i in range(N):
+            link.command(i, "echo rate", mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                         (float(mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET), 1e6 / ECHO_HZ))
         t_next = link.time_s
         period = 1.0 / GUIDANCE_HZ
 
@@ -312,7 +282,7 @@ def trial(speed: float, window_s: float, profile: bool = False, *, n: int = N, g
         worst = ("", 0, 0.0, 0.0, -math.inf)
         rates_ok = True
         for kind, name in STREAMS.items():
-            hz = expected[name]
+            hz = ECHO_HZ if name == "attitude_target" else getattr(rates, name)
             if hz <= 0:
                 continue
             exp = hz * t_sim
@@ -423,50 +393,33 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3,
                         help="tries per speed (default 3); a speed holds when most of them do, and the "
                         "table shows the median over them")
-    parser.add_argument("--vehicles", default=str(N),
-                        help=f"vehicle counts, one table each, e.g. 8,16,32,51 (default {N})")
-    parser.add_argument("--gcs", action="store_true",
-                        help="serve every vehicle's GCS link too (PX4 SITL's second link; to a port "
-                        "nobody reads): the server's sends double")
-    parser.add_argument("--streams", choices=("all", "mission"), default="all",
-                        help="all: the client hears every stream at the server's API-link rates (default); "
-                        "mission: it asks the rates dngvf run asks (CLIENT_STREAM_RATES), the rest off")
-    parser.add_argument("--max-span", type=float, default=None,
-                        help="ServerConfig.max_span_s (default: the server's; 0: one physics step at a time)")
     parser.add_argument("--profile", action="store_true", help="cProfile the server child (top 18)")
     args = parser.parse_args()
     speeds = [float(s) for s in args.speeds.split(",")]
-    counts = [int(v) for v in args.vehicles.split(",")]
     if args.repeat < 1:
         parser.error(f"--repeat must be >= 1, got {args.repeat}")
-    expected = expected_rates(args.streams)
-    per = sum(expected.values())
-    for n in counts:
-        print(f"{n} vehicles, SimServer child process ({'API + GCS links' if args.gcs else 'API link only'}, "
-              f"max span {'default' if args.max_span is None else args.max_span}), MavlinkLink client "
-              f"(streams: {args.streams}); guidance {GUIDANCE_HZ:g} Hz, stream 20 Hz, ATTITUDE_TARGET echo "
-              f"{ECHO_HZ:g} Hz; {per:g} messages per simulated second per vehicle heard; rate tolerance "
-              f"±(1 + {RATE_TOL:.0%}); {args.repeat} tries per speed: medians over them, 'held' the tries "
-              f"that held, 'ok' when most did")
-        print(f"{'speed':>6} {'held':>5} {'ok':>4} {'server x':>8} {'lag ms':>7} "
-              f"{'worst stream (Hz/want)':>34} {'late med/max ms':>16} {'echo wall ms med/p95/max':>25} "
-              f"{'actuation ms':>13} {'cpu srv/cli':>11} {'srv cpu/1x':>10}")
-        best = None
-        ceiling: list[float] = []
-        for sp in speeds:
-            res = SpeedResult(sp, [trial(sp, args.window, args.profile, n=n, gcs=args.gcs,
-                                         streams=args.streams, max_span_s=args.max_span)
-                                   for _ in range(args.repeat)])
-            ceiling += [_server_cpu(r)[2] for r in res.tries]
-            print(res.row(), flush=True)
-            if res.ok:
-                best = sp
-            elif not args.all:
-                break
-        print(f"highest speed factor at which most tries kept every stream at its rate and no setpoint late "
-              f"by more than {1000 / GUIDANCE_HZ:.0f} ms: {best if best is not None else 'none'}"
-              f"{'x' if best is not None else ''} ({n} vehicles); the server alone on a free core "
-              f"would keep up to ~{_median(ceiling):.1f}x (median over every try)", flush=True)
+    per = sum(r for r in (getattr(StreamRates(), f.name) for f in fields(StreamRates)))
+    print(f"{N} vehicles, SimServer child process, MavlinkLink client; guidance {GUIDANCE_HZ:g} Hz, "
+          f"stream 20 Hz, ATTITUDE_TARGET echo {ECHO_HZ:g} Hz; {per - 10 + ECHO_HZ:g} messages per "
+          f"simulated second per vehicle; rate tolerance ±(1 + {RATE_TOL:.0%}); {args.repeat} tries per "
+          f"speed: medians over them, 'held' the tries that held, 'ok' when most did")
+    print(f"{'speed':>6} {'held':>5} {'ok':>4} {'server x':>8} {'lag ms':>7} {'worst stream (Hz/want)':>34} "
+          f"{'late med/max ms':>16} {'echo wall ms med/p95/max':>25} {'actuation ms':>13} "
+          f"{'cpu srv/cli':>11} {'srv cpu/1x':>10}")
+    best = None
+    ceiling: list[float] = []
+    for sp in speeds:
+        res = SpeedResult(sp, [trial(sp, args.window, args.profile) for _ in range(args.repeat)])
+        ceiling += [_server_cpu(r)[2] for r in res.tries]
+        print(res.row(), flush=True)
+        if res.ok:
+            best = sp
+        elif not args.all:
+            break
+    print(f"highest speed factor at which most tries kept every stream at its rate and no setpoint late "
+          f"by more than {1000 / GUIDANCE_HZ:.0f} ms: {best if best is not None else 'none'}"
+          f"{'x' if best is not None else ''} ({N} vehicles; target 5x); the server alone on a free core "
+          f"would keep up to ~{_median(ceiling):.0f}x (median over every try)")
 
 
 if __name__ == "__main__":

@@ -322,16 +322,6 @@ def _interval(rates: StreamRates, field_name: str | None) -> float:
     return 1.0 / hz if hz > 0 else math.inf
 
 
-def _grid_after(now: float, interval: float) -> float:
-    """The first multiple of ``interval`` after ``now`` (inf for an infinite interval). A stream
-    sent at its grid point k·interval is next due at (k+1)·interval, as ``due + interval``; one sent
-    out of turn (a rate just set, a heartbeat on a mode change) returns to its grid; one behind by
-    more than an interval skips the missed sends rather than bursting them."""
-    if interval == math.inf:
-        return math.inf
-    return (math.floor(now / interval + 1e-9) + 1) * interval
-
-
 def _as_float_bits(value: float, is_int: bool) -> float:
     # PX4 sends integer parameters bytewise in the float field (PARAM_ENCODE_BYTEWISE)
     if is_int:
@@ -356,15 +346,6 @@ class VehicleLinks:
         self.last_att: tuple[tuple[float, float, float, float], float, int] | None = None  # q, thrust, mask
         self.home_alt_msl: float | None = None  # cached; None after an arm (PX4 sets home at arming)
         self._text_id = 0  # the last STATUSTEXT id given to a text sent in chunks
-        self._state: tuple[int, VehicleState] | None = None  # (world step, the vehicle's state then)
-
-    def state(self, world: World) -> VehicleState:
-        """The vehicle's state at the world's current step, built once for all its links."""
-        k = world.steps
-        cached = self._state
-        if cached is None or cached[0] != k:
-            cached = self._state = (k, world.vehicle(self.index).state())
-        return cached[1]
 
     def statustext(self, severity: int, text: str) -> None:
         """Send ``text`` on every open link: one STATUSTEXT (id 0) if it fits the 50 characters,
@@ -551,7 +532,6 @@ class VehicleEndpoint:
         """Parse one datagram (frames never span datagrams) and act on every valid message in it."""
         st = self.stats
         st.datagrams += 1
-        self._links._state = None  # what it asks may change the vehicle's state within this step
         msgs = self._wire.parse(data)  # a truncated frame does not swallow the next datagram
         if msgs is None:  # the parser failed on it
             st.bad_frames += 1
@@ -873,7 +853,6 @@ class VehicleEndpoint:
         if (v.mode, v.armed) != self._hb_state:
             # a mode change (a failsafe, too) is announced at once, not at the next 1 Hz heartbeat
             self._hb_state = (v.mode, v.armed)
-            self._links._state = None
             self._next["heartbeat"] = now
             self._next_any = now
         if now < self._next_any and not self._oneshots:
@@ -889,14 +868,12 @@ class VehicleEndpoint:
             for name, due in nxt.items():
                 if late >= due:
                     if s is None:
-                        s = self._links.state(self._world)
+                        s = v.state()
                     self._send_stream(name, s)
                     sent += 1
-                    # the next point of the stream's grid (multiples of its interval in simulated
-                    # time): no drift, and every endpoint's streams of one rate fall due together,
-                    # whatever the moment a rate was set or a heartbeat sent out of turn (the server
-                    # steps the world in spans between those deadlines)
-                    due = _grid_after(now, intervals[name])
+                    # keep the phase (no drift) unless we fell behind by more than one interval
+                    iv = intervals[name]
+                    due = due + iv if due + iv > now else now + iv
                     nxt[name] = due
                 if due < soonest:
                     soonest = due
@@ -906,15 +883,6 @@ class VehicleEndpoint:
         finally:
             self._flush()
         return sent
-
-    def next_due(self) -> float:
-        """The simulated time of the next :meth:`tick` that would send anything: the soonest stream
-        deadline, or now when a one-shot message waits or the heartbeat's mode/armed state changed
-        (a tick sends the heartbeat at once). The server steps the world up to it in one span."""
-        v = self._vehicle
-        if self._oneshots or (v.mode, v.armed) != self._hb_state:
-            return self._now_s()
-        return self._next_any
 
     def _update_vtol_takeoff(self) -> None:
         links = self._links

@@ -23,7 +23,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
-from autopilot.validation import is_finite_number, is_positive_number
+from autopilot.validation import is_positive_number
 from sim.endpoint import EndpointConfig, StreamRates, VehicleEndpoint, VehicleLinks
 from sim.errors import SimError
 from sim.world import World, WorldConfig
@@ -73,9 +73,6 @@ class ServerConfig:
     gcs_local_port: int = 18570  # … from bind_host:(gcs_local_port + i)
     gcs_host: str = "127.0.0.1"
     gcs_rates: StreamRates = field(default_factory=StreamRates.px4_gcs)
-    # the longest span of simulated time the world is stepped in one go between telemetry deadlines
-    # (0: one physics step at a time, polling between steps); see SimServer.run
-    max_span_s: float = 0.05
 
     def __post_init__(self) -> None:
         if not isinstance(self.world, WorldConfig):
@@ -107,9 +104,6 @@ class ServerConfig:
         s = self.speed
         if not is_positive_number(s) or s > 1000:
             raise ServerConfigError("speed", f"must be in (0, 1000], got {s!r}")
-        m = self.max_span_s
-        if not is_finite_number(m) or not 0 <= m <= 1:
-            raise ServerConfigError("max_span_s", f"must be a number of seconds in [0, 1], got {m!r}")
         self.endpoint_config(0)  # refuses bad start-up parameters here, before any socket is bound
 
     def _check_gcs_ports(self, n: int) -> None:
@@ -150,7 +144,6 @@ class ServerStats:
     sent: int
     dropped: int  # bad frames + rejected signatures + unknown ids + bad setpoints
     send_errors: int = 0  # sends that failed (e.g. nobody listening on the GCS port): counted, harmless
-    spans: int = 0  # times the world was stepped (each one span of one or more physics steps)
 
     @property
     def achieved_speed(self) -> float:
@@ -184,7 +177,6 @@ class SimServer:
         self.all_endpoints = self.endpoints + self.gcs_endpoints
         self._max_lag = 0.0
         self._wall = 0.0
-        self._spans = 0
         self._closed = False
 
     def close(self) -> None:
@@ -209,24 +201,10 @@ class SimServer:
 
     def run(self, duration_s: float | None = None, *, stop: Callable[[], bool] | None = None,
             max_wall_s: float | None = None) -> ServerStats:
-        """Serve until ``duration_s`` of simulated time have passed, ``stop()`` is true, or ``max_wall_s``.
-
-        The world is stepped in spans: from its time to the next telemetry deadline of any endpoint
-        (:meth:`VehicleEndpoint.next_due`, the streams' grids are shared, so one deadline serves every
-        vehicle), at most ``max_span_s`` and at least one physics step. A span is stepped once the
-        schedule (real time × speed) has reached its end, never ahead of it; until then the loop
-        waits in ``select`` and acts on every datagram at once (commands and setpoints take effect
-        at the span's start, a mode change's heartbeat and requested messages go out then too), and
-        after the span the endpoints send what is due. Between deadlines nobody can see the
-        vehicles, so the telemetry is that of step-by-step serving; the world is stepped by
-        :meth:`World.run_until`, bit for bit the steps one at a time, at a fraction of the cost.
-        Behind the schedule the loop steps one physics step at a time, reading the datagrams after
-        each, as before spans: a span is a saving while the server keeps up, not a latency.
-        """
+        """Serve until ``duration_s`` of simulated time have passed, ``stop()`` is true, or ``max_wall_s``."""
         w = self.world
         dt = w.dt
         speed = self.config.speed
-        max_steps = max(1, math.ceil(self.config.max_span_s / dt - 1e-9))
         eps = self.all_endpoints
         socks = [ep.fileno() for ep in eps]
         t_end = math.inf if duration_s is None else w.time_s + duration_s
@@ -242,57 +220,27 @@ class SimServer:
             n_check += 1
             if stop is not None and n_check % 25 == 0 and stop():
                 break
-            t = w.time_s
-            # the span: whole physics steps up to the next deadline, within [1, max_steps] steps
-            nxt = min([ep.next_due() for ep in eps]) if max_steps > 1 else t
-            steps = min(max_steps, max(1, math.ceil((nxt - t) / dt - 1e-9)))
-            if t_end < math.inf:
-                steps = min(steps, max(1, math.ceil((t_end - t) / dt - 1e-9)))
-            target = t + steps * dt
             due = sim0 + (now - wall0) * speed  # simulated time the schedule asks for
-            lead = target - due
+            lead = w.time_s + dt - due
             if lead > 0:  # ahead: wait for the schedule, or for a datagram
                 ready, _, _ = select.select(socks, [], [], lead / speed)
-                if ready:
-                    self._serve_ready(ready, by_fd)
+                for fd in ready:
+                    by_fd[fd].poll()
                 continue
             self._max_lag = max(self._max_lag, -lead)
-            if steps == 1 or lead < 0.0:
-                # behind the schedule: one step, then the datagrams that waited, as step-by-step
-                # serving does; a whole span would hold a setpoint back up to max_span_s of
-                # simulated time (at 100x asked, 13x reached, the formation's |e_c1| moved by 18 %)
-                w.step()
-            else:
-                w.run_until(target - 0.5 * dt)  # to the step at or after it: exactly ``steps`` steps
-            self._spans += 1
+            w.step()
             ready, _, _ = select.select(socks, [], [], 0)
             for fd in ready:
                 by_fd[fd].poll()
             for ep in eps:
                 ep.tick()
-        wall = time.monotonic() - wall0
-        self._wall += wall
-        return self.stats(sim_elapsed=w.time_s - sim0, wall_elapsed=wall)
+        self._wall += time.monotonic() - wall0
+        return self.stats(sim_elapsed=w.time_s - sim0)
 
-    @staticmethod
-    def _serve_ready(ready: list[int], by_fd: dict[int, VehicleEndpoint]) -> None:
-        """Read the endpoints ``select`` found readable, then let their vehicles' endpoints send what
-        that made due at once (a mode change's heartbeat, a requested message, an ACK's follow-up)."""
-        touched: dict[int, VehicleEndpoint] = {}
-        for fd in ready:
-            ep = by_fd[fd]
-            ep.poll()
-            for other in ep.links.endpoints:
-                touched[id(other)] = other
-        for ep in touched.values():
-            ep.tick()
-
-    def stats(self, sim_elapsed: float | None = None, wall_elapsed: float | None = None) -> ServerStats:
-        """Counters so far; times since the start (or those given: one :meth:`run`'s)."""
+    def stats(self, sim_elapsed: float | None = None) -> ServerStats:
         st = [ep.stats for ep in self.all_endpoints]
         dropped = sum(s.bad_frames + s.rejected_signature + s.unknown_messages + s.bad_setpoints for s in st)
         return ServerStats(sim_time_s=self.world.time_s if sim_elapsed is None else sim_elapsed,
-                           wall_time_s=self._wall if wall_elapsed is None else wall_elapsed,
-                           steps=self.world.steps, max_lag_s=self._max_lag,
+                           wall_time_s=self._wall, steps=self.world.steps, max_lag_s=self._max_lag,
                            datagrams=sum(s.datagrams for s in st), sent=sum(s.sent for s in st),
-                           dropped=dropped, send_errors=sum(s.send_errors for s in st), spans=self._spans)
+                           dropped=dropped, send_errors=sum(s.send_errors for s in st))

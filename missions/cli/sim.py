@@ -14,12 +14,12 @@ from missions.cli.options import int_in, positive_float, wind_ned
 from missions.errors import CommandLineError
 from sim.endpoint import EndpointConfigError, StreamRates
 from sim.server import ServerConfig, ServerConfigError, SimServer
-from sim.world import MAX_WIND_M_S, World, WorldConfig
+from sim.world import MAX_WIND_M_S, WorldConfig
 
 # the flag of each ServerConfig field the flags set (a ServerConfigError names the field)
 _FLAG = {"port": "--port", "local_port": "--local-port", "bind_host": "--bind", "remote_host": "--remote",
          "speed": "--speed", "rates": "--rate", "gcs": "--no-gcs", "gcs_port": "--gcs-port",
-         "gcs_local_port": "--gcs-local-port", "gcs_host": "--gcs-host", "max_span_s": "--max-span"}
+         "gcs_local_port": "--gcs-local-port", "gcs_host": "--gcs-host"}
 
 
 def _host(text: str) -> str:
@@ -89,12 +89,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "GCS link, the same port for every vehicle), answering whoever talks "
                                    "to it on either.")
     p.__class__ = _OneLineParser  # this subcommand's parser only (add_parser builds the parent's class)
-    p.add_argument("--vehicles", type=int_in(1, 255), default=None,
-                   help="number of vehicles, 1..255 (system ids 1..N; default 1, or the mission's)")
-    p.add_argument("--mission", default=None, metavar="MISSION",
-                   help="serve this flight mission's world (its team on the ground as `dngvf run` places "
-                        "it, its wind, turbulence and seed; --vehicles N: its first N); --seed, --wind "
-                        "and --spacing are then not used")
+    p.add_argument("--vehicles", type=int_in(1, 255), default=1,
+                   help="number of vehicles, 1..255 (system ids 1..N; default 1)")
     p.add_argument("--port", type=int_in(1, 65535), default=14540,
                    help="client port of vehicle 0 (default 14540)")
     p.add_argument("--local-port", type=int_in(1, 65535), default=14580,
@@ -125,45 +121,23 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="telemetry rate override (simulated Hz), e.g. attitude=50; repeatable")
     p.add_argument("--signing-key", type=_key, default=None, metavar="HEX",
                    help="MAVLink 2 signing key (64 hex digits); unsigned packets are then rejected")
-    p.add_argument("--max-span", type=float, default=0.05, metavar="S",
-                   help="step the world up to S simulated seconds at once between telemetry deadlines, "
-                        "in [0, 1] (default 0.05; 0: one physics step at a time)")
     p.add_argument("--duration", type=positive_float(), default=None,
                    help="stop after this much simulated time (s; default: until interrupted)")
     p.set_defaults(func=run)
 
 
-def _mission_world(args: argparse.Namespace) -> World:
-    """``--mission``'s world, as ``dngvf run`` builds it in-process (``runner.make_world``)."""
-    from missions.config.flight import load_flight, resolve_mission
-    from missions.runner import make_world
-
-    try:
-        mission = load_flight(resolve_mission(args.mission))
-        if args.vehicles is not None:
-            if args.vehicles > mission.vehicles:
-                raise CommandLineError(f"--vehicles: {args.mission} has {mission.vehicles} vehicles, "
-                                       f"got {args.vehicles}")
-            mission = mission.with_overrides(vehicles=args.vehicles)
-    except CommandLineError:
-        raise
-    except Exception as exc:  # the mission's own error names the file and key
-        raise CommandLineError(f"--mission: {exc}") from None
-    return make_world(mission)
-
-
-def _config(args: argparse.Namespace, world_cfg: WorldConfig | None = None) -> ServerConfig:
+def _config(args: argparse.Namespace) -> ServerConfig:
     """The server configuration of the flags; ServerConfig's own checks (port ranges and their
     overlaps) are reported with the flags they come from."""
     rates = StreamRates(**dict(args.rate))  # unnamed streams keep their defaults
     try:
-        world = world_cfg if world_cfg is not None else WorldConfig(
-            n_vehicles=args.vehicles or 1, spacing_m=args.spacing, seed=args.seed, wind_ned_m_s=args.wind)
+        world = WorldConfig(n_vehicles=args.vehicles, spacing_m=args.spacing, seed=args.seed,
+                            wind_ned_m_s=args.wind)
         return ServerConfig(world=world, port=args.port, local_port=args.local_port, bind_host=args.bind,
                             remote_host=args.remote, speed=args.speed, rates=rates,
                             signing_key=args.signing_key, params=dict(args.param), gcs=args.gcs,
                             gcs_port=args.gcs_port, gcs_local_port=args.gcs_local_port,
-                            gcs_host=args.gcs_host, max_span_s=args.max_span)
+                            gcs_host=args.gcs_host)
     except ServerConfigError as exc:
         flags = _FLAG.get(exc.field, exc.field)
         if exc.other is not None:
@@ -174,9 +148,8 @@ def _config(args: argparse.Namespace, world_cfg: WorldConfig | None = None) -> S
 
 
 def run(args: argparse.Namespace) -> int:
-    world = _mission_world(args) if args.mission is not None else None
-    cfg = _config(args, None if world is None else world.config)
-    n = len(cfg.world.resolved_placements())
+    n = args.vehicles
+    cfg = _config(args)
     stopping = []
 
     def _stop(signum: int, frame: object) -> None:
@@ -184,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
 
     old = signal.signal(signal.SIGTERM, _stop)
     try:
-        with SimServer(cfg, world=world) as server:
+        with SimServer(cfg) as server:
             gcs = (f", GCS link {args.bind}:{args.gcs_local_port}..{args.gcs_local_port + n - 1} -> "
                    f"{args.gcs_host}:{args.gcs_port}" if args.gcs else ", no GCS link")
             print(f"dngvf sim: {n} vehicle(s), system ids 1..{n}, {args.bind}:{args.local_port}.."
